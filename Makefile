@@ -17,7 +17,7 @@ all: $(B)/test_matdem $(EXAMPLES) $(TOOLS)
 $(B):
 	mkdir -p $(B)
 
-$(B)/test_matdem: tests/test_matdem.c matdem.h | $(B)
+$(B)/test_matdem: tests/test_matdem.c $(wildcard tests/t_*.c) matdem.h | $(B)
 	$(CC) $(CFLAGS) $(OMP) -I. $< -o $@ $(LDLIBS)
 
 $(B)/%: examples/%.c matdem.h | $(B)

@@ -1,0 +1,40 @@
+/* The one test program of matdem.h. Each area's tests live in tests/t_*.c,
+   included here; every check names the law it tests and why its tolerance.
+   Closing line: "N passed, N failed"; exit status 1 on any failure. */
+#define MATDEM_IMPLEMENTATION
+#include "matdem.h"
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+static int g_pass, g_fail;
+static const char *g_test = "";
+
+#define TEST(name) (g_test = (name), printf("  %s\n", g_test))
+#define CHECK(cond, ...)                                                      \
+    do {                                                                      \
+        if (cond) g_pass++;                                                   \
+        else {                                                                \
+            g_fail++;                                                         \
+            printf("FAIL %s:%d [%s]: ", __FILE__, __LINE__, g_test);          \
+            printf(__VA_ARGS__);                                              \
+            printf("\n");                                                     \
+        }                                                                     \
+    } while (0)
+/* |a - b| <= tol * |b| */
+#define CHECK_REL(a, b, tol, what)                                            \
+    CHECK(fabs((double)(a) - (double)(b)) <= (tol) * fabs((double)(b)),       \
+          "%s: got %.10g, expected %.10g (rel tol %g)", what, (double)(a), (double)(b), (double)(tol))
+
+#include "t_core.c"
+
+int main(void)
+{
+    printf("matdem.h %s tests\n", MATDEM_VERSION_STRING);
+    run_core_tests();
+    printf("%d passed, %d failed\n", g_pass, g_fail);
+    return g_fail ? 1 : 0;
+}
