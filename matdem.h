@@ -294,6 +294,8 @@ typedef struct md_model {
     int shear;                  /* tangential springs on */
     int track_energy;
     int rebuild_every_step;     /* 1: rebuild nBall every step (testing) */
+    int reference_kernel;       /* 1: step with the plain reference kernel
+                                   (default 0, or 1 with MATDEM_REFERENCE_KERNEL) */
     /* time */
     int64_t step;               /* steps taken */
     double time;                /* simulated time, s */
@@ -451,6 +453,17 @@ MD_API md_result md_element_stress(const md_model *m, md_real *out);
 #define MD_FREE(p) free(p)
 #else
 #error "matdem.h: define all of MD_MALLOC, MD_REALLOC and MD_FREE, or none"
+#endif
+
+/* Floating point in the implementation: no fused multiply-add contraction,
+   so vectorised and scalar code give the same bits whatever the user's flags
+   (determinism), and sqrt without errno, so the row loops vectorise. */
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#elif defined(__GNUC__)
+#pragma GCC push_options
+#pragma GCC optimize("no-math-errno", "no-trapping-math", "fp-contract=off")
+#define MD__GCC_OPTIONS_PUSHED
 #endif
 
 #define MD__PRAGMA(x) _Pragma(#x)
@@ -773,6 +786,9 @@ MD_API md_result md_model_init(md_model *m, const md_model_desc *desc)
     m->dSide = 0; /* set from the mean radius when elements are added */
     m->shear = d.shear ? 1 : 0;
     m->track_energy = d.track_energy ? 1 : 0;
+#ifdef MATDEM_REFERENCE_KERNEL
+    m->reference_kernel = 1;
+#endif
     m->nCol = 1;
     m->aNum = 1; /* the virtual element */
     n = md__a_fields(m, f);
@@ -1672,113 +1688,263 @@ typedef struct md__row_acc {
     int events;
 } md__row_acc;
 
-/* Row i of the linear bonded law. The flags are compile-time constants at
-   every call, so each combination compiles to its own loop without the
-   unused parts (pay only for what the scene uses):
+/* The flags of the kernels below are compile-time constants at every call,
+   so each combination compiles to its own loop without the unused parts
+   (pay only for what the scene uses):
      BOND  bond arrays exist          SHEAR  tangential springs on
      CLUMP clump overlaps exist       MOVED  something was moved explicitly */
-MD__INLINE void md__row_linear(md_model *m, int i, md__row_acc *acc,
-                               const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
+
+/* One slot, the plain way: the law of MODEL.md 3 written out with branches.
+   This is the reference kernel, and the fast kernel's path for slots whose
+   bond breaks. Adds the slot's force and energies to *acc. */
+MD__INLINE void md__slot_ref(md_model *m, int i, size_t a, md__row_acc *acc,
+                             const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
 {
-    const int W = m->nCol, mNum = m->mNum;
-    const size_t base = (size_t)i * W;
-    const int *MD_RESTRICT nb = m->nBall + base;
-    const md_real *MD_RESTRICT aX = m->aX, *MD_RESTRICT aY = m->aY, *MD_RESTRICT aZ = m->aZ;
-    const md_real *MD_RESTRICT aR = m->aR, *MD_RESTRICT aKN = m->aKN, *MD_RESTRICT aKS = m->aKS;
-    const md_real *MD_RESTRICT aDX = m->aDX, *MD_RESTRICT aDY = m->aDY, *MD_RESTRICT aDZ = m->aDZ;
-    md_real *MD_RESTRICT nFn = m->nFn + base;
-    md_real *MD_RESTRICT FsX = SHEAR ? m->nFsX + base : NULL;
-    md_real *MD_RESTRICT FsY = SHEAR ? m->nFsY + base : NULL;
-    md_real *MD_RESTRICT FsZ = SHEAR ? m->nFsZ + base : NULL;
-    unsigned char *MD_RESTRICT cF = m->cFilter + base, *MD_RESTRICT tF = m->tFilter + base;
-    unsigned char *MD_RESTRICT bF = BOND ? m->bFilter + base : NULL;
-    const md_real xi = aX[i], yi = aY[i], zi = aZ[i], ri = aR[i], kni = aKN[i], ksi = aKS[i];
-    const md_real dxi = aDX[i], dyi = aDY[i], dzi = aDZ[i], mui = m->aMUp[i];
-    const md_real dSide = (md_real)m->dSide;
-    md_real fx = 0, fy = 0, fz = 0, hf = 0, ht = 0, hs = 0, wk = 0;
-    int s, ev = 0;
-    for (s = 0; s < W; s++) {
+    const int j = m->nBall[a], mNum = m->mNum;
+    const md_real dx = m->aX[j] - m->aX[i], dy = m->aY[j] - m->aY[i], dz = m->aZ[j] - m->aZ[i];
+    const md_real L = sqrt(dx * dx + dy * dy + dz * dz);
+    const md_real inv = L > 0 ? 1 / L : 0;
+    const md_real nx = dx * inv, ny = dy * inv, nz = dz * inv;
+    const md_real gap = L - (m->aR[i] + m->aR[j]);
+    const md_real Xn = CLUMP ? gap + m->nClump[a] : gap;
+    const md_real kni = m->aKN[i], knj = m->aKN[j], kns = kni + knj;
+    const md_real Kn = kns > 0 ? kni * knj / kns : 0;
+    const md_real w = j < mNum ? (md_real)0.5 : (md_real)1;
+    const int comp = Xn < -MD__COMPRESSION_EPS;
+    int bonded = BOND ? m->bFilter[a] : 0;
+    md_real Fn = (comp || bonded) ? Kn * Xn : 0;
+    md_real tx = 0, ty = 0, tz = 0, ox = 0, oy = 0, oz = 0, ux = 0, uy = 0, uz = 0, Ks = 0;
+    if (SHEAR) {
+        const md_real ksi = m->aKS[i], ksj = m->aKS[j], kss = ksi + ksj;
+        md_real p, un;
+        Ks = kss > 0 ? ksi * ksj / kss : 0;
+        /* old shear force turned into the present contact plane */
+        ox = m->nFsX[a]; oy = m->nFsY[a]; oz = m->nFsZ[a];
+        p = ox * nx + oy * ny + oz * nz;
+        ox -= p * nx; oy -= p * ny; oz -= p * nz;
+        /* tangential part of j's displacement relative to i in this step */
+        ux = m->aDX[j] - m->aDX[i]; uy = m->aDY[j] - m->aDY[i]; uz = m->aDZ[j] - m->aDZ[i];
+        un = ux * nx + uy * ny + uz * nz;
+        ux -= un * nx; uy -= un * ny; uz -= un * nz;
+        if (comp || bonded) { tx = ox + Ks * ux; ty = oy + Ks * uy; tz = oz + Ks * uz; }
+    }
+    if (BOND && bonded) {
+        const md_real rate = m->nBondRate[a];
+        const md_real Fb = md__minr(m->aBF[i], m->aBF[j]) * rate;
+        const md_real t2 = tx * tx + ty * ty + tz * tz;
+        if (Fn >= Fb || gap > (md_real)m->dSide) { /* tensile crack: all stored energy to heat */
+            acc->heat_tensile += w * ((Kn > 0 ? (md_real)0.5 * Fn * Fn / Kn : 0) + (Ks > 0 ? (md_real)0.5 * t2 / Ks : 0));
+            Fn = 0; tx = ty = tz = 0;
+            m->bFilter[a] = 0; m->nBreak[a] = MD_CRACK_TENSILE; acc->events++;
+            bonded = 0;
+        } else if (SHEAR) {
+            const md_real fric = comp ? -md__minr(m->aMUp[i], m->aMUp[j]) * Fn : 0;
+            const md_real cap = md__minr(m->aFS0[i], m->aFS0[j]) * rate + fric;
+            if (t2 > cap * cap) { /* shear crack: keeps only the frictional part */
+                md_real keep = comp ? fric / sqrt(t2) : 0, e;
+                e = Ks > 0 ? (md_real)0.5 * t2 * (1 - keep * keep) / Ks : 0;
+                if (!comp) { e += Kn > 0 ? (md_real)0.5 * Fn * Fn / Kn : 0; Fn = 0; }
+                acc->heat_shear += w * e;
+                tx *= keep; ty *= keep; tz *= keep;
+                m->bFilter[a] = 0; m->nBreak[a] = MD_CRACK_SHEAR; acc->events++;
+                bonded = 0;
+            }
+        }
+    } else if (SHEAR && comp) { /* Coulomb sliding */
+        const md_real cap = -md__minr(m->aMUp[i], m->aMUp[j]) * Fn;
+        const md_real t2 = tx * tx + ty * ty + tz * tz;
+        if (t2 > cap * cap) {
+            const md_real k = cap / sqrt(t2);
+            tx *= k; ty *= k; tz *= k;
+            /* heat = work put into the spring - change of its energy */
+            if (Ks > 0)
+                acc->heat_friction += w * ((md_real)0.5 * ((ox + tx) * ux + (oy + ty) * uy + (oz + tz) * uz) -
+                                           (md_real)0.5 * (tx * tx + ty * ty + tz * tz - ox * ox - oy * oy - oz * oz) / Ks);
+        }
+    }
+    if (MOVED) { /* work of explicit moves, trapezoid of old and new slot force */
+        const md_real mxr = (j < mNum ? 0 : m->aMX[j]) - m->aMX[i];
+        const md_real myr = (j < mNum ? 0 : m->aMY[j]) - m->aMY[i];
+        const md_real mzr = (j < mNum ? 0 : m->aMZ[j]) - m->aMZ[i];
+        md_real gx = (m->nFn[a] + Fn) * nx, gy = (m->nFn[a] + Fn) * ny, gz = (m->nFn[a] + Fn) * nz;
+        if (SHEAR) { gx += m->nFsX[a] + tx; gy += m->nFsY[a] + ty; gz += m->nFsZ[a] + tz; }
+        acc->work += (md_real)0.5 * (gx * mxr + gy * myr + gz * mzr);
+    }
+    m->nFn[a] = Fn;
+    if (SHEAR) { m->nFsX[a] = tx; m->nFsY[a] = ty; m->nFsZ[a] = tz; }
+    m->cFilter[a] = (unsigned char)(Fn < 0);
+    m->tFilter[a] = (unsigned char)(bonded && Fn > 0);
+    acc->fx += Fn * nx + tx;
+    acc->fy += Fn * ny + ty;
+    acc->fz += Fn * nz + tz;
+}
+
+/* the reference kernel: every slot through md__slot_ref, in slot order */
+MD__INLINE void md__row_ref(md_model *m, int i, md__row_acc *acc,
+                            const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
+{
+    const size_t base = (size_t)i * m->nCol;
+    int s;
+    memset(acc, 0, sizeof *acc);
+    for (s = 0; s < m->nCol; s++) md__slot_ref(m, i, base + s, acc, BOND, SHEAR, CLUMP, MOVED);
+}
+
+/* The fast kernel, same law in two phases. Phase A runs over the row without
+   branches, so the compiler vectorises it: geometry, normal force, shear
+   spring with Coulomb sliding, the slot's force into a row buffer. A slot
+   whose bond breaks this step is only flagged (its state left as it was).
+   Phase B sums the buffer in slot order (the same additions in the same
+   order as the reference kernel, so the same bits) and sends flagged slots
+   through md__slot_ref. */
+
+/* the row element's own values, read once */
+typedef struct md__row_self {
+    md_real x, y, z, r, kn, ks, mu, bf, fs0, dx, dy, dz, mx, my, mz, dSide;
+    int mNum;
+} md__row_self;
+
+/* Phase A. Every array is a parameter with restrict, which is what lets the
+   compiler vectorise the gathers (aX[j] ...) next to the slot stores.
+   out holds 6 arrays of W: force x, y, z, friction heat, move work, flag. */
+MD__INLINE void md__phase_a(const int W, const md__row_self self, const int *MD_RESTRICT nb,
+                            const md_real *MD_RESTRICT aX, const md_real *MD_RESTRICT aY,
+                            const md_real *MD_RESTRICT aZ, const md_real *MD_RESTRICT aR,
+                            const md_real *MD_RESTRICT aKN, const md_real *MD_RESTRICT aKS,
+                            const md_real *MD_RESTRICT aMUp, const md_real *MD_RESTRICT aBF,
+                            const md_real *MD_RESTRICT aFS0, const md_real *MD_RESTRICT aDX,
+                            const md_real *MD_RESTRICT aDY, const md_real *MD_RESTRICT aDZ,
+                            const md_real *MD_RESTRICT aMX, const md_real *MD_RESTRICT aMY,
+                            const md_real *MD_RESTRICT aMZ, const unsigned char *MD_RESTRICT bF,
+                            const md_real *MD_RESTRICT rate, const md_real *MD_RESTRICT clump,
+                            md_real *MD_RESTRICT nFn, md_real *MD_RESTRICT FsX,
+                            md_real *MD_RESTRICT FsY, md_real *MD_RESTRICT FsZ,
+                            md_real *MD_RESTRICT out,
+                            const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
+{
+    md_real *MD_RESTRICT bx = out, *MD_RESTRICT by = out + W, *MD_RESTRICT bz = out + 2 * W;
+    md_real *MD_RESTRICT bh = out + 3 * W, *MD_RESTRICT bw = out + 4 * W, *MD_RESTRICT bk = out + 5 * W;
+    const md_real xi = self.x, yi = self.y, zi = self.z, ri = self.r, kni = self.kn, ksi = self.ks;
+    const md_real mui = self.mu, bfi = self.bf, fsi = self.fs0;
+    int s;
+    for (s = 0; s < W; s++) { /* no branches: bitwise & |, selects, safe divisors */
         const int j = nb[s];
         const md_real dx = aX[j] - xi, dy = aY[j] - yi, dz = aZ[j] - zi;
         const md_real L = sqrt(dx * dx + dy * dy + dz * dz);
-        const md_real inv = L > 0 ? 1 / L : 0;
+        const md_real inv = L > 0 ? 1 / (L > 0 ? L : 1) : 0;
         const md_real nx = dx * inv, ny = dy * inv, nz = dz * inv;
         const md_real gap = L - (ri + aR[j]);
-        const md_real Xn = CLUMP ? gap + m->nClump[base + s] : gap;
+        const md_real Xn = CLUMP ? gap + clump[s] : gap;
         const md_real knj = aKN[j], kns = kni + knj;
-        const md_real Kn = kns > 0 ? kni * knj / kns : 0;
-        const md_real w = j < mNum ? (md_real)0.5 : (md_real)1;
-        int bonded = BOND ? bF[s] : 0;
+        const md_real Kn = kns > 0 ? kni * knj / (kns > 0 ? kns : 1) : 0;
+        const md_real w = j < self.mNum ? (md_real)0.5 : (md_real)1;
         const int comp = Xn < -MD__COMPRESSION_EPS;
-        md_real Fn = (comp || bonded) ? Kn * Xn : 0;
-        md_real tx = 0, ty = 0, tz = 0, ox = 0, oy = 0, oz = 0, ux = 0, uy = 0, uz = 0, Ks = 0;
+        const int bonded = BOND ? bF[s] != 0 : 0;
+        const int act = comp | bonded;
+        const md_real Fn = act ? Kn * Xn : 0;
+        md_real tx = 0, ty = 0, tz = 0, heat = 0;
+        int brk = 0;
         if (SHEAR) {
             const md_real ksj = aKS[j], kss = ksi + ksj;
-            md_real p, un;
-            Ks = kss > 0 ? ksi * ksj / kss : 0;
-            /* old shear force turned into the present contact plane */
-            ox = FsX[s]; oy = FsY[s]; oz = FsZ[s];
-            p = ox * nx + oy * ny + oz * nz;
-            ox -= p * nx; oy -= p * ny; oz -= p * nz;
-            /* tangential part of j's displacement relative to i in this step */
-            ux = aDX[j] - dxi; uy = aDY[j] - dyi; uz = aDZ[j] - dzi;
-            un = ux * nx + uy * ny + uz * nz;
-            ux -= un * nx; uy -= un * ny; uz -= un * nz;
-            if (comp || bonded) { tx = ox + Ks * ux; ty = oy + Ks * uy; tz = oz + Ks * uz; }
+            const md_real Ks = kss > 0 ? ksi * ksj / (kss > 0 ? kss : 1) : 0;
+            const md_real ox0 = FsX[s], oy0 = FsY[s], oz0 = FsZ[s];
+            const md_real p = ox0 * nx + oy0 * ny + oz0 * nz;
+            const md_real ox = ox0 - p * nx, oy = oy0 - p * ny, oz = oz0 - p * nz;
+            const md_real ux0 = aDX[j] - self.dx, uy0 = aDY[j] - self.dy, uz0 = aDZ[j] - self.dz;
+            const md_real un = ux0 * nx + uy0 * ny + uz0 * nz;
+            const md_real ux = ux0 - un * nx, uy = uy0 - un * ny, uz = uz0 - un * nz;
+            const md_real mu = aMUp[j] < mui ? aMUp[j] : mui;
+            const md_real cap = -mu * Fn;
+            md_real t2, k, e;
+            int slide;
+            tx = act ? ox + Ks * ux : 0; ty = act ? oy + Ks * uy : 0; tz = act ? oz + Ks * uz : 0;
+            t2 = tx * tx + ty * ty + tz * tz;
+            slide = (!bonded) & comp & (t2 > cap * cap);
+            k = slide ? cap / sqrt(slide ? t2 : 1) : 1;
+            tx *= k; ty *= k; tz *= k;
+            /* friction heat = work put into the spring - change of its energy */
+            e = (md_real)0.5 * ((ox + tx) * ux + (oy + ty) * uy + (oz + tz) * uz) -
+                (md_real)0.5 * (tx * tx + ty * ty + tz * tz - ox * ox - oy * oy - oz * oz) / (Ks > 0 ? Ks : 1);
+            heat = (slide & (Ks > 0)) ? w * e : 0;
         }
-        if (BOND && bonded) {
-            const md_real rate = m->nBondRate[base + s];
-            const md_real Fb = md__minr(m->aBF[i], m->aBF[j]) * rate;
-            const md_real t2 = tx * tx + ty * ty + tz * tz;
-            if (Fn >= Fb || gap > dSide) { /* tensile crack: all stored energy to heat */
-                ht += w * ((Kn > 0 ? (md_real)0.5 * Fn * Fn / Kn : 0) + (Ks > 0 ? (md_real)0.5 * t2 / Ks : 0));
-                Fn = 0; tx = ty = tz = 0;
-                bF[s] = 0; m->nBreak[base + s] = MD_CRACK_TENSILE; ev++;
-                bonded = 0;
-            } else if (SHEAR) {
-                const md_real fric = comp ? -md__minr(mui, m->aMUp[j]) * Fn : 0;
-                const md_real cap = md__minr(m->aFS0[i], m->aFS0[j]) * rate + fric;
-                if (t2 > cap * cap) { /* shear crack: keeps only the frictional part */
-                    md_real keep = comp ? fric / sqrt(t2) : 0, e;
-                    e = Ks > 0 ? (md_real)0.5 * t2 * (1 - keep * keep) / Ks : 0;
-                    if (!comp) { e += Kn > 0 ? (md_real)0.5 * Fn * Fn / Kn : 0; Fn = 0; }
-                    hs += w * e;
-                    tx *= keep; ty *= keep; tz *= keep;
-                    bF[s] = 0; m->nBreak[base + s] = MD_CRACK_SHEAR; ev++;
-                    bonded = 0;
-                }
-            }
-        } else if (SHEAR && comp) { /* Coulomb sliding */
-            const md_real cap = -md__minr(mui, m->aMUp[j]) * Fn;
-            const md_real t2 = tx * tx + ty * ty + tz * tz;
-            if (t2 > cap * cap) {
-                const md_real k = cap / sqrt(t2);
-                tx *= k; ty *= k; tz *= k;
-                /* heat = work put into the spring - change of its energy */
-                if (Ks > 0)
-                    hf += w * ((md_real)0.5 * ((ox + tx) * ux + (oy + ty) * uy + (oz + tz) * uz) -
-                               (md_real)0.5 * (tx * tx + ty * ty + tz * tz - ox * ox - oy * oy - oz * oz) / Ks);
+        if (BOND) { /* breaking is rare: flag it, md__slot_ref does it in phase B */
+            const md_real bfj = aBF[j];
+            const md_real Fb = (bfi < bfj ? bfi : bfj) * rate[s];
+            brk = bonded & ((Fn >= Fb) | (gap > self.dSide));
+            if (SHEAR) {
+                const md_real muj = aMUp[j], fsj = aFS0[j];
+                const md_real fric = comp ? -(muj < mui ? muj : mui) * Fn : 0;
+                const md_real capb = (fsi < fsj ? fsi : fsj) * rate[s] + fric;
+                brk |= bonded & (tx * tx + ty * ty + tz * tz > capb * capb);
             }
         }
         if (MOVED) { /* work of explicit moves, trapezoid of old and new slot force */
-            const md_real mxr = (j < mNum ? 0 : m->aMX[j]) - m->aMX[i];
-            const md_real myr = (j < mNum ? 0 : m->aMY[j]) - m->aMY[i];
-            const md_real mzr = (j < mNum ? 0 : m->aMZ[j]) - m->aMZ[i];
+            const int wall = j >= self.mNum;
+            const md_real mxj = aMX[j], myj = aMY[j], mzj = aMZ[j];
+            const md_real mxr = (wall ? mxj : 0) - self.mx, myr = (wall ? myj : 0) - self.my;
+            const md_real mzr = (wall ? mzj : 0) - self.mz;
             md_real gx = (nFn[s] + Fn) * nx, gy = (nFn[s] + Fn) * ny, gz = (nFn[s] + Fn) * nz;
             if (SHEAR) { gx += FsX[s] + tx; gy += FsY[s] + ty; gz += FsZ[s] + tz; }
-            wk += (md_real)0.5 * (gx * mxr + gy * myr + gz * mzr);
+            bw[s] = brk ? 0 : (md_real)0.5 * (gx * mxr + gy * myr + gz * mzr);
         }
-        nFn[s] = Fn;
-        if (SHEAR) { FsX[s] = tx; FsY[s] = ty; FsZ[s] = tz; }
-        cF[s] = (unsigned char)comp;
-        tF[s] = (unsigned char)(bonded && Xn > 0);
-        fx += Fn * nx + tx;
-        fy += Fn * ny + ty;
-        fz += Fn * nz + tz;
+        bk[s] = brk ? 1 : 0;
+        bh[s] = brk ? 0 : heat;
+        bx[s] = brk ? 0 : Fn * nx + tx;
+        by[s] = brk ? 0 : Fn * ny + ty;
+        bz[s] = brk ? 0 : Fn * nz + tz;
+        nFn[s] = brk ? nFn[s] : Fn;
+        if (SHEAR) {
+            FsX[s] = brk ? FsX[s] : tx;
+            FsY[s] = brk ? FsY[s] : ty;
+            FsZ[s] = brk ? FsZ[s] : tz;
+        }
+    }
+}
+
+MD__INLINE void md__row_fast(md_model *m, int i, md__row_acc *acc, md_real *MD_RESTRICT buf,
+                             const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
+{
+    const int W = m->nCol;
+    const size_t base = (size_t)i * W;
+    const md_real *bx = buf, *by = buf + W, *bz = buf + 2 * W, *bh = buf + 3 * W, *bw = buf + 4 * W, *bk = buf + 5 * W;
+    const md_real *nFn = m->nFn + base;
+    const unsigned char *bF = BOND ? m->bFilter + base : NULL;
+    md__row_self self;
+    md_real fx = 0, fy = 0, fz = 0, hf = 0, wk = 0;
+    int s;
+    self.x = m->aX[i]; self.y = m->aY[i]; self.z = m->aZ[i]; self.r = m->aR[i];
+    self.kn = m->aKN[i]; self.ks = m->aKS[i]; self.mu = m->aMUp[i];
+    self.bf = m->aBF[i]; self.fs0 = m->aFS0[i];
+    self.dx = m->aDX[i]; self.dy = m->aDY[i]; self.dz = m->aDZ[i];
+    self.mx = m->aMX[i]; self.my = m->aMY[i]; self.mz = m->aMZ[i];
+    self.dSide = (md_real)m->dSide; self.mNum = m->mNum;
+    md__phase_a(W, self, m->nBall + base, m->aX, m->aY, m->aZ, m->aR, m->aKN, m->aKS, m->aMUp,
+                m->aBF, m->aFS0, m->aDX, m->aDY, m->aDZ, m->aMX, m->aMY, m->aMZ,
+                BOND ? bF : NULL, BOND ? m->nBondRate + base : NULL, CLUMP ? m->nClump + base : NULL,
+                m->nFn + base, SHEAR ? m->nFsX + base : NULL, SHEAR ? m->nFsY + base : NULL,
+                SHEAR ? m->nFsZ + base : NULL, buf, BOND, SHEAR, CLUMP, MOVED);
+    /* phase B: sums in slot order, filters, breaking slots */
+    memset(acc, 0, sizeof *acc);
+    for (s = 0; s < W; s++) {
+        if (BOND && bk[s] != 0) {
+            md__row_acc one;
+            memset(&one, 0, sizeof one);
+            md__slot_ref(m, i, base + s, &one, BOND, SHEAR, CLUMP, MOVED);
+            fx += one.fx; fy += one.fy; fz += one.fz;
+            acc->heat_tensile += one.heat_tensile;
+            acc->heat_shear += one.heat_shear;
+            hf += one.heat_friction;
+            wk += one.work;
+            acc->events += one.events;
+            continue;
+        }
+        fx += bx[s]; fy += by[s]; fz += bz[s];
+        if (SHEAR) hf += bh[s];
+        if (MOVED) wk += bw[s];
+        m->cFilter[base + s] = (unsigned char)(nFn[s] < 0);
+        m->tFilter[base + s] = (unsigned char)(BOND && bF[s] && nFn[s] > 0);
     }
     acc->fx = fx; acc->fy = fy; acc->fz = fz;
-    acc->heat_friction = hf; acc->heat_tensile = ht; acc->heat_shear = hs;
-    acc->work = wk; acc->events = ev;
+    acc->heat_friction = hf; acc->work = wk;
 }
 
 /* ==========================================================================
@@ -1821,13 +1987,34 @@ MD__INLINE void md__row_finish(md_model *m, int i, const md__row_acc *acc, const
     if (acc->events) m->rowEvent[i] = 1;
 }
 
+/* bytes of row buffer per thread for the fast kernel (6 reals a slot,
+   rounded to a cache line); md__ensure_scratch makes room for all threads */
+static size_t md__kernel_scratch(const md_model *m)
+{
+    return ((size_t)6 * m->nCol * sizeof(md_real) + 63) / 64 * 64;
+}
+
+static md_result md__ensure_scratch(md_model *m)
+{
+    size_t need = md__kernel_scratch(m) * (size_t)md__thread_count();
+    unsigned char *p;
+    if (need <= m->capScratch) return MD_OK;
+    p = (unsigned char *)MD_REALLOC(m->rowScratch, need);
+    if (!p) return MD_ERR_NOMEM;
+    m->rowScratch = p;
+    m->capScratch = need;
+    return MD_OK;
+}
+
 /* The force pass over all rows, one loop per feature combination. Returns
    the number of rows with a broken bond. */
 #define MD__FORCE_LOOP(B, S, C, M)                                                  \
     MD__OMP_FOR_SUM(events)                                                         \
     for (i = 0; i < m->mNum; i++) {                                                 \
         md__row_acc acc;                                                            \
-        md__row_linear(m, i, &acc, B, S, C, M);                                     \
+        md_real *buf = (md_real *)(m->rowScratch + per * (size_t)md__thread_id());  \
+        if (ref) md__row_ref(m, i, &acc, B, S, C, M);                               \
+        else md__row_fast(m, i, &acc, buf, B, S, C, M);                             \
         if (damp) {                                                                 \
             if (energy) md__row_finish(m, i, &acc, dt, 1, 1, M);                    \
             else md__row_finish(m, i, &acc, dt, 1, 0, M);                           \
@@ -1843,6 +2030,8 @@ static int md__force_pass(md_model *m, int damp)
     const md_real dt = (md_real)m->dT;
     const int energy = m->track_energy, moved = m->anyMoved;
     const int variant = (m->bFilter ? 8 : 0) | (m->nFsX ? 4 : 0) | (m->nClump ? 2 : 0) | (moved ? 1 : 0);
+    const int ref = m->reference_kernel;
+    const size_t per = md__kernel_scratch(m);
     int i, events = 0;
     switch (variant) {
     case 0: MD__FORCE_LOOP(0, 0, 0, 0) break;
@@ -1918,12 +2107,14 @@ MD_API md_result md_step(md_model *m, int64_t n)
         return md__fail(m, MD_ERR_STATE, "md_step: time step dT = %g; set it (md_set_standard_dt)", m->dT);
     if (!(m->dSide > 0) && m->mNum > 0)
         return md__fail(m, MD_ERR_STATE, "md_step: search margin dSide = %g must be > 0", m->dSide);
-    if ((r = md__ensure_rows(m)) != MD_OK) return md__fail(m, r, "md_step: out of memory building nBall");
+    if ((r = md__ensure_rows(m)) != MD_OK || (r = md__ensure_scratch(m)) != MD_OK)
+        return md__fail(m, r, "md_step: out of memory building nBall");
     for (i = 0; i < m->mNum && !damp; i++) damp = m->mVis[i] != 0;
     for (k = 0; k < n; k++) {
         md_real maxd2 = md__position_pass(m);
         if (m->rebuild_every_step || 4 * maxd2 > (md_real)(m->dSide * m->dSide)) {
-            if ((r = md__rebuild(m)) != MD_OK) return md__fail(m, r, "md_step: out of memory rebuilding nBall");
+            if ((r = md__rebuild(m)) != MD_OK || (r = md__ensure_scratch(m)) != MD_OK)
+                return md__fail(m, r, "md_step: out of memory rebuilding nBall");
         }
         if (md__force_pass(m, damp) > 0 && md__log_cracks(m) != MD_OK)
             r = md__fail(m, MD_ERR_NOMEM, "md_step: out of memory for the crack log (cracks lost)");
@@ -2124,6 +2315,9 @@ MD_API md_result md_element_stress(const md_model *m, md_real *out)
     return MD_OK;
 }
 
+#ifdef MD__GCC_OPTIONS_PUSHED
+#pragma GCC pop_options
+#endif
 #endif /* MATDEM_IMPLEMENTATION_DONE */
 #endif /* MATDEM_IMPLEMENTATION */
 

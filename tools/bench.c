@@ -1,0 +1,138 @@
+/* tools/bench: element-steps per second and peak memory of named scenes.
+   Scenes:
+     block   the shared FCC block on a floor (../shared/bench/README.md): 4 NX^3
+             spheres d = 0.01 m, rho 2650, pair kn = ks = 2e5 N/m (element 4e5),
+             friction 0.5, no bonds, no damping, g = 9.81, dt = 1e-5. The floor
+             is one wall element under each bottom-layer sphere (radius 0.005,
+             centre z = -0.01), so every bottom sphere touches the plane
+             z = -0.005 as in the peers' wall/gran zplane.
+   Usage: bench [--scene block] [--nx 20] [--threads 1] [--steps 1000]
+                [--repeat 3] [--csv]
+   The figure is the median over --repeat runs of the stepping loop only
+   (setup excluded). Peak memory is the process's peak resident set. */
+#define MATDEM_IMPLEMENTATION
+#include "matdem.h"
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/resource.h>
+#include <time.h>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+static double now(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return t.tv_sec + 1e-9 * t.tv_nsec;
+}
+
+static long peak_rss_bytes(void)
+{
+    struct rusage u;
+    getrusage(RUSAGE_SELF, &u);
+    return u.ru_maxrss * 1024L;
+}
+
+/* the shared block scene; returns 0 on success */
+static int build_block(md_model *m, int NX)
+{
+    const double R = 0.005, a = sqrt(2.0) * 0.01, rho = 2650, kn = 4e5, mu = 0.5, g = 9.81;
+    const double basis[4][3] = {{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}};
+    int n = 4 * NX * NX * NX, nf = 2 * NX * NX, i, j, k, b, e = 0, f = 0, mat;
+    md_model_desc d = md_default_model_desc();
+    md_material any;
+    md_obj o, w;
+    md_real *buf = (md_real *)malloc(sizeof(md_real) * 4 * (size_t)(n + nf));
+    if (!buf) return 1;
+    o.x = buf; o.y = buf + n; o.z = buf + 2 * n; o.r = buf + 3 * n; o.groupId = NULL;
+    w.x = buf + 4 * n; w.y = w.x + nf; w.z = w.y + nf; w.r = w.z + nf; w.groupId = NULL;
+    for (i = 0; i < NX; i++)
+        for (j = 0; j < NX; j++)
+            for (k = 0; k < NX; k++)
+                for (b = 0; b < 4; b++) {
+                    o.x[e] = (i + basis[b][0]) * a; o.y[e] = (j + basis[b][1]) * a;
+                    o.z[e] = (k + basis[b][2]) * a; o.r[e] = R;
+                    if (k == 0 && basis[b][2] == 0) {
+                        w.x[f] = o.x[e]; w.y[f] = o.y[e]; w.z[f] = -2 * R; w.r[f] = R; f++;
+                    }
+                    e++;
+                }
+    o.n = n; w.n = nf;
+    d.gravity = g;
+    d.damping_rate = 0;
+    md_model_init(m, &d);
+    md_material_init(&any, "any", 1e9, 0.2, 1e6, 1e7, 0.6, rho, 2 * R);
+    md_add_material(m, &any, &mat);
+    if (md_add_elements(m, &o, mat, MD_MODEL, NULL) || md_add_elements(m, &w, mat, MD_WALL, NULL)) {
+        free(buf);
+        return 1;
+    }
+    free(buf);
+    /* the scene's own contact parameters, not the material's */
+    for (e = 0; e < m->aNum - 1; e++) { m->aKN[e] = kn; m->aKS[e] = kn; m->aMUp[e] = mu; }
+    for (e = 0; e < m->mNum; e++) {
+        m->mM[e] = rho * 4.0 / 3.0 * MD__PI * R * R * R;
+        m->mVis[e] = 0;
+        m->mGZ[e] = -m->mM[e] * g;
+    }
+    m->dT = 1e-5;
+    return md_set_nearby_ball(m) != MD_OK;
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
+int main(int argc, char **argv)
+{
+    const char *scene = "block";
+    int nx = 20, threads = 1, repeat = 3, csv = 0, a, r;
+    long steps = 1000;
+    double sec[32];
+    for (a = 1; a < argc; a++) {
+        if (!strcmp(argv[a], "--scene") && a + 1 < argc) scene = argv[++a];
+        else if (!strcmp(argv[a], "--nx") && a + 1 < argc) nx = atoi(argv[++a]);
+        else if (!strcmp(argv[a], "--threads") && a + 1 < argc) threads = atoi(argv[++a]);
+        else if (!strcmp(argv[a], "--steps") && a + 1 < argc) steps = atol(argv[++a]);
+        else if (!strcmp(argv[a], "--repeat") && a + 1 < argc) repeat = atoi(argv[++a]);
+        else if (!strcmp(argv[a], "--csv")) csv = 1;
+        else { fprintf(stderr, "usage: bench [--scene block] [--nx N] [--threads T] [--steps S] [--repeat K] [--csv]\n"); return 2; }
+    }
+    if (repeat < 1) repeat = 1;
+    if (repeat > 32) repeat = 32;
+    if (strcmp(scene, "block")) { fprintf(stderr, "bench: unknown scene '%s'\n", scene); return 2; }
+#ifdef _OPENMP
+    omp_set_num_threads(threads);
+#else
+    threads = 1;
+#endif
+    if (csv) printf("scene,elements,threads,steps,seconds,element_steps_per_s,peak_rss_bytes\n");
+    {
+        md_model m;
+        double t, med;
+        for (r = 0; r < repeat; r++) {
+            if (build_block(&m, nx)) { fprintf(stderr, "bench: could not build the scene: %s\n", m.error); return 1; }
+            t = now();
+            if (md_step(&m, steps) != MD_OK) { fprintf(stderr, "bench: %s\n", m.error); return 1; }
+            sec[r] = now() - t;
+            if (r == repeat - 1) {
+                qsort(sec, (size_t)repeat, sizeof sec[0], cmp_double);
+                med = sec[repeat / 2];
+                if (csv)
+                    printf("%s,%d,%d,%ld,%.4f,%.4e,%ld\n", scene, m.mNum, threads, steps, med,
+                           (double)m.mNum * steps / med, peak_rss_bytes());
+                else
+                    printf("%-6s elements %d threads %d steps %ld: %.3f s, %.3e element-steps/s, "
+                           "peak RSS %.1f MiB (%.0f B/element), row width %d, rebuilds %d\n",
+                           scene, m.mNum, threads, steps, med, (double)m.mNum * steps / med,
+                           peak_rss_bytes() / 1048576.0, (double)peak_rss_bytes() / m.mNum, m.nCol, m.nRebuild);
+            }
+            md_model_free(&m);
+        }
+    }
+    return 0;
+}
