@@ -313,7 +313,7 @@ typedef struct md_model {
     char error[256];
     /* internal (md__): capacities, grid, scratch */
     int capA, capM, capCol;
-    int needRebuild, anyMoved, nRebuild;
+    int needRebuild, needPrime, anyMoved, nRebuild;
     int *gridStart, *gridIds, *gridCell;
     int gridN[3];
     size_t capGrid, capGridE;
@@ -467,10 +467,17 @@ MD_API md_result md_element_stress(const md_model *m, md_real *out);
 #endif
 
 #define MD__PRAGMA(x) _Pragma(#x)
+/* Row loops run in parallel only for models big enough to pay for the
+   threads (a parallel region costs microseconds; small models step faster
+   on one thread). Each row writes only its own outputs, so the result is
+   the same bits either way. The loops use the model pointer m. */
+#define MD__OMP_MIN_ROWS 1024
 #ifdef _OPENMP
-#define MD__OMP_FOR MD__PRAGMA(omp parallel for schedule(static))
-#define MD__OMP_FOR_MAX(v) MD__PRAGMA(omp parallel for schedule(static) reduction(max : v))
-#define MD__OMP_FOR_SUM(v) MD__PRAGMA(omp parallel for schedule(static) reduction(+ : v))
+#define MD__OMP_FOR MD__PRAGMA(omp parallel for schedule(static) if (m->mNum >= MD__OMP_MIN_ROWS))
+#define MD__OMP_FOR_MAX(v) \
+    MD__PRAGMA(omp parallel for schedule(static) reduction(max : v) if (m->mNum >= MD__OMP_MIN_ROWS))
+#define MD__OMP_FOR_SUM(v) \
+    MD__PRAGMA(omp parallel for schedule(static) reduction(+ : v) if (m->mNum >= MD__OMP_MIN_ROWS))
 static int md__thread_count(void) { return omp_get_max_threads(); }
 static int md__thread_id(void) { return omp_get_thread_num(); }
 #else
@@ -802,6 +809,7 @@ MD_API md_result md_model_init(md_model *m, const md_model_desc *desc)
     m->capM = 16;
     md__update_virtual(m);
     m->needRebuild = 1;
+    m->needPrime = 1;
     return MD_OK;
 }
 
@@ -916,6 +924,9 @@ static void md__copy_slot_mirrored(md_model *m, size_t to, size_t from)
 }
 
 static md_result md__rebuild(md_model *m);
+static md_result md__ensure_rows(md_model *m);
+static int md__prime(md_model *m);
+static md_result md__log_cracks(md_model *m);
 static void md__renumber_extra(md_model *m, const int *old2new, int aOld);
 
 /* Renumber every element: old id o becomes old2new[o] (-1: deleted), the
@@ -990,6 +1001,7 @@ static md_result md__renumber(md_model *m, const int *old2new, int mNew, int aNe
     md__update_virtual(m);
     md__renumber_extra(m, old2new, aOld);
     m->needRebuild = 1;
+    m->needPrime = 1;
     /* new actives: rebuild, then take their partners' state, mirrored */
     if (md__rebuild(m) == MD_OK)
         for (i = 0; i < mNew; i++) {
@@ -1101,6 +1113,7 @@ MD_API md_result md_add_elements(md_model *m, const md_obj *obj, int mat_id,
     }
     md__set_dside(m);
     m->needRebuild = 1;
+    m->needPrime = 1;
     if (first_id) *first_id = first;
     return MD_OK;
 }
@@ -1179,6 +1192,7 @@ static md_result md__fix(md_model *m, char direction, int n, const int *ids, int
             m->mFix[i] &= (unsigned char)~bit;
         }
     }
+    m->needPrime = 1;
     return MD_OK;
 }
 
@@ -1207,6 +1221,13 @@ MD_API md_result md_move_elements(md_model *m, int n, const int *ids,
         if (m->dims == 2 && dy[e] != 0)
             return md__fail(m, MD_ERR_ARG, "md_move_elements: 2D model, entry %d has dy = %g", e, (double)dy[e]);
     }
+    /* forces before the move, so its work is booked against them */
+    if (m->needPrime && m->mNum > 0) {
+        md_result r = md__ensure_rows(m);
+        if (r != MD_OK) return md__fail(m, r, "md_move_elements: out of memory building nBall");
+        if (md__prime(m) > 0 && md__log_cracks(m) != MD_OK)
+            return md__fail(m, MD_ERR_NOMEM, "md_move_elements: out of memory for the crack log");
+    }
     for (e = 0; e < n; e++) {
         int i = ids[e];
         m->aX[i] += dx[e]; m->aY[i] += dy[e]; m->aZ[i] += dz[e];
@@ -1227,6 +1248,7 @@ MD_API md_result md_set_damping(md_model *m, double vRate)
         double kn = m->aKN[i], ks = m->aKS[i];
         m->mVis[i] = (md_real)(vRate * 2.0 * sqrt(m->mM[i] * sqrt(kn * kn + ks * ks)));
     }
+    m->needPrime = 1;
     return MD_OK;
 }
 
@@ -1239,6 +1261,7 @@ MD_API md_result md_set_gravity(md_model *m, double g)
         m->mGX[i] = m->mGY[i] = 0;
         m->mGZ[i] = (md_real)(-m->mM[i] * g);
     }
+    m->needPrime = 1;
     return MD_OK;
 }
 
@@ -1501,7 +1524,7 @@ static md_result md__rebuild(md_model *m)
             m->capScratch = per * threads;
         }
 #ifdef _OPENMP
-#pragma omp parallel
+#pragma omp parallel if (m->mNum >= MD__OMP_MIN_ROWS)
 #endif
         {
             unsigned char *mine = m->rowScratch + per * (size_t)md__thread_id();
@@ -1608,6 +1631,7 @@ static md_result md__bond_sets(md_model *m, int n1, const int *ids1, int n2, con
             if (!bond) m->bFilter[a] = 0;
         }
     MD_FREE(in1); MD_FREE(in2);
+    m->needPrime = 1;
     return MD_OK;
 }
 
@@ -1714,6 +1738,7 @@ MD__INLINE void md__slot_ref(md_model *m, int i, size_t a, md__row_acc *acc,
     int bonded = BOND ? m->bFilter[a] : 0;
     md_real Fn = (comp || bonded) ? Kn * Xn : 0;
     md_real tx = 0, ty = 0, tz = 0, ox = 0, oy = 0, oz = 0, ux = 0, uy = 0, uz = 0, Ks = 0;
+    md_real wx, wy, wz; /* the force a mover works against: before any break */
     if (SHEAR) {
         const md_real ksi = m->aKS[i], ksj = m->aKS[j], kss = ksi + ksj;
         md_real p, un;
@@ -1728,6 +1753,7 @@ MD__INLINE void md__slot_ref(md_model *m, int i, size_t a, md__row_acc *acc,
         ux -= un * nx; uy -= un * ny; uz -= un * nz;
         if (comp || bonded) { tx = ox + Ks * ux; ty = oy + Ks * uy; tz = oz + Ks * uz; }
     }
+    wx = Fn * nx + tx; wy = Fn * ny + ty; wz = Fn * nz + tz;
     if (BOND && bonded) {
         const md_real rate = m->nBondRate[a];
         const md_real Fb = md__minr(m->aBF[i], m->aBF[j]) * rate;
@@ -1766,8 +1792,8 @@ MD__INLINE void md__slot_ref(md_model *m, int i, size_t a, md__row_acc *acc,
         const md_real mxr = (j < mNum ? 0 : m->aMX[j]) - m->aMX[i];
         const md_real myr = (j < mNum ? 0 : m->aMY[j]) - m->aMY[i];
         const md_real mzr = (j < mNum ? 0 : m->aMZ[j]) - m->aMZ[i];
-        md_real gx = (m->nFn[a] + Fn) * nx, gy = (m->nFn[a] + Fn) * ny, gz = (m->nFn[a] + Fn) * nz;
-        if (SHEAR) { gx += m->nFsX[a] + tx; gy += m->nFsY[a] + ty; gz += m->nFsZ[a] + tz; }
+        md_real gx = m->nFn[a] * nx + wx, gy = m->nFn[a] * ny + wy, gz = m->nFn[a] * nz + wz;
+        if (SHEAR) { gx += m->nFsX[a]; gy += m->nFsY[a]; gz += m->nFsZ[a]; }
         acc->work += (md_real)0.5 * (gx * mxr + gy * myr + gz * mzr);
     }
     m->nFn[a] = Fn;
@@ -1882,8 +1908,9 @@ MD__INLINE void md__phase_a(const int W, const md__row_self self, const int *MD_
             const md_real mxj = aMX[j], myj = aMY[j], mzj = aMZ[j];
             const md_real mxr = (wall ? mxj : 0) - self.mx, myr = (wall ? myj : 0) - self.my;
             const md_real mzr = (wall ? mzj : 0) - self.mz;
-            md_real gx = (nFn[s] + Fn) * nx, gy = (nFn[s] + Fn) * ny, gz = (nFn[s] + Fn) * nz;
-            if (SHEAR) { gx += FsX[s] + tx; gy += FsY[s] + ty; gz += FsZ[s] + tz; }
+            md_real gx = nFn[s] * nx + (Fn * nx + tx), gy = nFn[s] * ny + (Fn * ny + ty);
+            md_real gz = nFn[s] * nz + (Fn * nz + tz);
+            if (SHEAR) { gx += FsX[s]; gy += FsY[s]; gz += FsZ[s]; }
             bw[s] = brk ? 0 : (md_real)0.5 * (gx * mxr + gy * myr + gz * mzr);
         }
         bk[s] = brk ? 1 : 0;
@@ -2096,6 +2123,49 @@ static void md__clear_moves(md_model *m)
     m->anyMoved = 0;
 }
 
+/* Velocity Verlet needs the acceleration at the start. After the model
+   changed (elements, bonds, gravity, fixed DOF) compute it from the forces at
+   the present positions, with no displacement in the step, so shear springs
+   only turn; velocities are left alone. */
+static int md__prime(md_model *m)
+{
+    const int variant = (m->bFilter ? 8 : 0) | (m->nFsX ? 4 : 0) | (m->nClump ? 2 : 0);
+    int i, events = 0;
+    size_t n = (size_t)m->aNum * sizeof(md_real);
+    memset(m->aDX, 0, n); memset(m->aDY, 0, n); memset(m->aDZ, 0, n);
+    MD__OMP_FOR_SUM(events)
+    for (i = 0; i < m->mNum; i++) {
+        md__row_acc acc;
+        const md_real im = m->mM[i] > 0 ? 1 / m->mM[i] : 0;
+        const unsigned char fix = m->mFix[i];
+        switch (variant) {
+        case 0: md__row_ref(m, i, &acc, 0, 0, 0, 0); break;
+        case 2: md__row_ref(m, i, &acc, 0, 0, 1, 0); break;
+        case 4: md__row_ref(m, i, &acc, 0, 1, 0, 0); break;
+        case 6: md__row_ref(m, i, &acc, 0, 1, 1, 0); break;
+        case 8: md__row_ref(m, i, &acc, 1, 0, 0, 0); break;
+        case 10: md__row_ref(m, i, &acc, 1, 0, 1, 0); break;
+        case 12: md__row_ref(m, i, &acc, 1, 1, 0, 0); break;
+        default: md__row_ref(m, i, &acc, 1, 1, 1, 0); break;
+        }
+        m->mVFX[i] = -m->mVis[i] * m->mVX[i];
+        m->mVFY[i] = -m->mVis[i] * m->mVY[i];
+        m->mVFZ[i] = -m->mVis[i] * m->mVZ[i];
+        m->mAX[i] = (fix & 1) ? 0 : (acc.fx + m->mVFX[i] + m->mGX[i]) * im;
+        m->mAY[i] = (fix & 2) ? 0 : (acc.fy + m->mVFY[i] + m->mGY[i]) * im;
+        m->mAZ[i] = (fix & 4) ? 0 : (acc.fz + m->mVFZ[i] + m->mGZ[i]) * im;
+        if (m->track_energy) {
+            m->mHeat[MD_HEAT_FRICTION][i] += acc.heat_friction;
+            m->mHeat[MD_HEAT_TENSILE][i] += acc.heat_tensile;
+            m->mHeat[MD_HEAT_SHEAR][i] += acc.heat_shear;
+        }
+        if (acc.events) m->rowEvent[i] = 1;
+        events += acc.events;
+    }
+    m->needPrime = 0;
+    return events;
+}
+
 MD_API md_result md_step(md_model *m, int64_t n)
 {
     int64_t k;
@@ -2110,6 +2180,8 @@ MD_API md_result md_step(md_model *m, int64_t n)
     if ((r = md__ensure_rows(m)) != MD_OK || (r = md__ensure_scratch(m)) != MD_OK)
         return md__fail(m, r, "md_step: out of memory building nBall");
     for (i = 0; i < m->mNum && !damp; i++) damp = m->mVis[i] != 0;
+    if (m->needPrime && n > 0 && md__prime(m) > 0 && md__log_cracks(m) != MD_OK)
+        return md__fail(m, MD_ERR_NOMEM, "md_step: out of memory for the crack log");
     for (k = 0; k < n; k++) {
         md_real maxd2 = md__position_pass(m);
         if (m->rebuild_every_step || 4 * maxd2 > (md_real)(m->dSide * m->dSide)) {
@@ -2188,15 +2260,18 @@ MD_API md_result md_balance_standard(md_model *m, double x)
 /* ==========================================================================
    10. Energy bookkeeping
    ========================================================================== */
-/* elastic energy of slot s of row i, weighted 1/2 for pairs of actives */
+/* elastic energy of slot s of row i, weighted 1/2 for pairs of actives: the
+   normal spring from the present geometry (so it is right before the first
+   step too), the shear spring from its history */
 static double md__slot_elastic(const md_model *m, int i, size_t s)
 {
     int j = m->nBall[s];
     double kn = m->aKN[i] * (double)m->aKN[j], kns = m->aKN[i] + (double)m->aKN[j];
     double ks = m->aKS[i] * (double)m->aKS[j], kss = m->aKS[i] + (double)m->aKS[j];
-    double Kn = kns > 0 ? kn / kns : 0, Ks = kss > 0 ? ks / kss : 0, e = 0, fn = m->nFn[s];
+    double Kn = kns > 0 ? kn / kns : 0, Ks = kss > 0 ? ks / kss : 0, e = 0, xn;
     if (j == m->aNum - 1) return 0;
-    if (Kn > 0) e += 0.5 * fn * fn / Kn;
+    xn = md__slot_gap(m, i, s);
+    if ((xn < -MD__COMPRESSION_EPS || (m->bFilter && m->bFilter[s])) && Kn > 0) e += 0.5 * Kn * xn * xn;
     if (m->nFsX && Ks > 0) {
         double x = m->nFsX[s], y = m->nFsY[s], z = m->nFsZ[s];
         e += 0.5 * (x * x + y * y + z * z) / Ks;
