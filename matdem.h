@@ -3137,9 +3137,9 @@ static void md__draw_cracks(md__scene *s)
     int e, half;
     for (e = 0; e < m->aNum - 1; e++) rmean += m->aR[e];
     rmean = m->aNum > 1 ? rmean / (m->aNum - 1) : 0;
-    half = (int)(0.4 * rmean * s->v.pixels_per_m);
+    half = (int)(0.25 * rmean * s->v.pixels_per_m);
     if (half < 1) half = 1;
-    if (half > 6) half = 6;
+    if (half > 4) half = 4;
     for (c = 0; c < m->nCrack; c++) {
         const md_crack *k = &m->cracks[c];
         double px, py, pos[3];
@@ -3204,11 +3204,17 @@ static void md__draw_forces(md__scene *s)
     }
 }
 
-/* a short number for labels: 3 significant digits */
-static void md__num(char *buf, size_t n, double v)
+/* a label for v on a scale of ticks step apart: enough significant digits
+   that neighbouring ticks read differently (at least 3) */
+static void md__num_step(char *buf, size_t n, double v, double step)
 {
-    if (v == 0) v = 0; /* no "-0" */
-    snprintf(buf, n, "%.3g", v);
+    int digits = 3;
+    if (step > 0 && v != 0 && isfinite(v)) {
+        double d = ceil(log10(fabs(v) / step)) + 1;
+        if (d > digits) digits = d > 15 ? 15 : (int)d;
+    }
+    if (fabs(v) < 1e-12 * step) v = 0; /* no "-0" or 1e-17 for zero */
+    snprintf(buf, n, "%.*g", digits, v);
 }
 
 static void md__draw_colorbar(md__scene *s)
@@ -3230,7 +3236,7 @@ static void md__draw_colorbar(md__scene *s)
     for (k = 0; k <= 4; k++) { /* five labelled ticks */
         double t = k / 4.0;
         int ty = (int)floor(b[3] - t * h + 0.5);
-        md__num(lab, sizeof lab, s->lo + t * (s->hi - s->lo));
+        md__num_step(lab, sizeof lab, s->lo + t * (s->hi - s->lo), 0.25 * (s->hi - s->lo));
         md_image_line(s->img, b[2], ty, b[2] + 4, ty, black);
         md_image_text(s->img, b[2] + 7, ty - 3, 1, black, lab);
     }
@@ -3539,7 +3545,7 @@ MD_API md_result md_plot_curves(md_image *img, int width, int height, const char
         int px = (int)floor(MD__PX(t) + 0.5);
         md_image_line(img, px, T, px, B, light);
         md_image_line(img, px, B, px, B + 5, black);
-        md__num(lab, sizeof lab, fabs(t) < 1e-9 * st ? 0 : t);
+        md__num_step(lab, sizeof lab, t, st);
         md_image_text(img, px - md_text_width(lab, 1) / 2, B + 9, 1, black, lab);
     }
     st = md__nice_step(yhi - ylo, 6);
@@ -3547,7 +3553,7 @@ MD_API md_result md_plot_curves(md_image *img, int width, int height, const char
         int py = (int)floor(MD__PY(t) + 0.5);
         md_image_line(img, L, py, R, py, light);
         md_image_line(img, L - 5, py, L, py, black);
-        md__num(lab, sizeof lab, fabs(t) < 1e-9 * st ? 0 : t);
+        md__num_step(lab, sizeof lab, t, st);
         md_image_text(img, L - 8 - md_text_width(lab, 1), py - 3, 1, black, lab);
     }
     md_image_line(img, L, T, L, B, black); md_image_line(img, L, B, R, B, black);
