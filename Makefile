@@ -11,7 +11,7 @@ B       = build
 EXAMPLES = $(patsubst examples/%.c,$(B)/%,$(wildcard examples/*.c))
 TOOLS    = $(patsubst tools/%.c,$(B)/%,$(wildcard tools/*.c))
 
-.PHONY: all test demo bench examples tools clean check-compile
+.PHONY: all test demo bench examples tools clean check-compile fuzz fuzz-seeds
 all: $(B)/test_matdem $(EXAMPLES) $(TOOLS)
 
 $(B):
@@ -48,6 +48,24 @@ check-compile: | $(B)
 	$(CXX) -std=c++11 $(WARN) -Werror -I. -c $(B)/cc.cc -o $(B)/cc3.o
 	$(CXX) -std=c++11 $(WARN) -Werror -fopenmp -I. -c $(B)/cc.cc -o $(B)/cc4.o
 	clang -std=c99 $(WARN) -Werror -I. -c $(B)/cc.c -o $(B)/cc5.o
+	printf '#include <stb/stb_image_write.h>\n' | cat - $(B)/cc.c > $(B)/cc_stb.c
+	if [ -f /usr/include/stb/stb_image_write.h ]; then $(CC) -std=c99 $(WARN) -Werror -I. -c $(B)/cc_stb.c -o $(B)/cc6.o; fi
+
+# checkpoint loader under libFuzzer + ASan + UBSan (FUZZ_TIME seconds), then
+# merge what it found into tests/corpus (replayed by make test)
+FUZZ_TIME ?= 180
+fuzz: | $(B)
+	clang -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
+	  -DFUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION -I. tests/fuzz_checkpoint.c -o $(B)/fuzz_checkpoint -lm
+	mkdir -p $(B)/fuzz_corpus $(B)/fuzz_art
+	cp tests/corpus/* $(B)/fuzz_corpus/
+	cd $(B) && ./fuzz_checkpoint -max_total_time=$(FUZZ_TIME) -max_len=8192 -artifact_prefix=fuzz_art/ fuzz_corpus
+	mkdir -p $(B)/fuzz_min && ./$(B)/fuzz_checkpoint -merge=1 $(B)/fuzz_min $(B)/fuzz_corpus
+
+# the seed checkpoints of tests/corpus
+fuzz-seeds: | $(B)
+	$(CC) -O1 -std=c99 $(WARN) -DFUZZ_MAKE_SEEDS -I. tests/fuzz_checkpoint.c -o $(B)/fuzz_seeds $(LDLIBS)
+	./$(B)/fuzz_seeds
 
 clean:
 	rm -rf $(B) out

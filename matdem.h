@@ -628,7 +628,7 @@ MD_API md_result md_plot_curves(md_image *img, int width, int height, const char
    ========================================================================== */
 /* VTK legacy (ASCII POLYDATA): every real element as a point with radius,
    is_wall and every field of md_field (0 where a field does not apply:
-   walls, heats without track_energy), velocity as a vector; bonds as lines.
+   walls, heats without track_energy), velocity_xyz as a vector; bonds as lines.
    ref may be NULL (then no displacement). */
 MD_API md_result md_write_vtk(md_model *m, const char *path, const md_reference *ref);
 /* CSV, one row per real element: id, kind, x, y, z and every field ("nan"
@@ -2510,11 +2510,15 @@ static void md__buf_put(md__buf *b, const void *d, size_t n)
     b->n += n;
 }
 
+static void md__le_be32(unsigned char *c, uint32_t v) /* big-endian, as PNG has it */
+{
+    c[0] = (unsigned char)(v >> 24); c[1] = (unsigned char)(v >> 16);
+    c[2] = (unsigned char)(v >> 8); c[3] = (unsigned char)v;
+}
 static void md__buf_u32be(md__buf *b, uint32_t v)
 {
     unsigned char c[4];
-    c[0] = (unsigned char)(v >> 24); c[1] = (unsigned char)(v >> 16);
-    c[2] = (unsigned char)(v >> 8); c[3] = (unsigned char)v;
+    md__le_be32(c, v);
     md__buf_put(b, c, 4);
 }
 
@@ -2670,50 +2674,52 @@ static void md__stb_write(void *ctx, void *data, int size)
 }
 #endif
 
+/* the built-in encoder: one IDAT with the whole zlib stream */
+static md_result md__png_builtin(const md_image *img, md_write_fn write, void *user)
+{
+    static const unsigned char sig[8] = {137, 80, 78, 71, 13, 10, 26, 10};
+    unsigned char ihdr[13];
+    md__buf out, z;
+    md__crc c;
+    size_t nf = 0;
+    unsigned char *f = md__png_filtered(img, &nf);
+    md_result r;
+    if (!f) return MD_ERR_NOMEM;
+    memset(&out, 0, sizeof out);
+    memset(&z, 0, sizeof z);
+    md__crc_init(&c);
+    r = md__zlib(f, nf, &z);
+    MD_FREE(f);
+    if (r != MD_OK) { MD_FREE(z.p); return r; }
+    md__le_be32(ihdr, (uint32_t)img->w);
+    md__le_be32(ihdr + 4, (uint32_t)img->h);
+    ihdr[8] = 8;  /* bits per channel */
+    ihdr[9] = 2;  /* truecolour RGB */
+    ihdr[10] = ihdr[11] = ihdr[12] = 0; /* deflate, adaptive filters, no interlace */
+    md__buf_put(&out, sig, 8);
+    md__png_chunk(&out, &c, "IHDR", ihdr, 13);
+    md__png_chunk(&out, &c, "IDAT", z.p, z.n);
+    md__png_chunk(&out, &c, "IEND", NULL, 0);
+    MD_FREE(z.p);
+    if (out.bad) { MD_FREE(out.p); return MD_ERR_NOMEM; }
+    r = write(user, out.p, out.n) == 0 ? MD_OK : MD_ERR_IO;
+    MD_FREE(out.p);
+    return r;
+}
+
 MD_API md_result md_image_png_to(const md_image *img, md_write_fn write, void *user)
 {
     if (!img || !img->rgb || img->w <= 0 || img->h <= 0 || !write) return MD_ERR_ARG;
 #ifdef INCLUDE_STB_IMAGE_WRITE_H
-    {
+    {   /* stb compresses better; if it fails (memory) the built-in one tries */
         md__stb_sink s;
         s.write = write; s.user = user; s.bad = 0;
-        if (!stbi_write_png_to_func(md__stb_write, &s, img->w, img->h, 3, img->rgb, img->w * 3)) return MD_ERR_NOMEM;
-        return s.bad ? MD_ERR_IO : MD_OK;
-    }
-#else
-    {
-        static const unsigned char sig[8] = {137, 80, 78, 71, 13, 10, 26, 10};
-        unsigned char ihdr[13];
-        md__buf out, z;
-        md__crc c;
-        size_t nf = 0;
-        unsigned char *f = md__png_filtered(img, &nf);
-        md_result r;
-        if (!f) return MD_ERR_NOMEM;
-        memset(&out, 0, sizeof out);
-        memset(&z, 0, sizeof z);
-        md__crc_init(&c);
-        r = md__zlib(f, nf, &z);
-        MD_FREE(f);
-        if (r != MD_OK) { MD_FREE(z.p); return r; }
-        ihdr[0] = (unsigned char)(img->w >> 24); ihdr[1] = (unsigned char)(img->w >> 16);
-        ihdr[2] = (unsigned char)(img->w >> 8); ihdr[3] = (unsigned char)img->w;
-        ihdr[4] = (unsigned char)(img->h >> 24); ihdr[5] = (unsigned char)(img->h >> 16);
-        ihdr[6] = (unsigned char)(img->h >> 8); ihdr[7] = (unsigned char)img->h;
-        ihdr[8] = 8;  /* bits per channel */
-        ihdr[9] = 2;  /* truecolour RGB */
-        ihdr[10] = ihdr[11] = ihdr[12] = 0; /* deflate, adaptive filters, no interlace */
-        md__buf_put(&out, sig, 8);
-        md__png_chunk(&out, &c, "IHDR", ihdr, 13);
-        md__png_chunk(&out, &c, "IDAT", z.p, z.n);
-        md__png_chunk(&out, &c, "IEND", NULL, 0);
-        MD_FREE(z.p);
-        if (out.bad) { MD_FREE(out.p); return MD_ERR_NOMEM; }
-        r = write(user, out.p, out.n) == 0 ? MD_OK : MD_ERR_IO;
-        MD_FREE(out.p);
-        return r;
+        if (stbi_write_png_to_func(md__stb_write, &s, img->w, img->h, 3, img->rgb, img->w * 3))
+            return s.bad ? MD_ERR_IO : MD_OK;
+        if (s.bad) return MD_ERR_IO;
     }
 #endif
+    return md__png_builtin(img, write, user);
 }
 
 static int md__file_write(void *user, const void *data, size_t size)
@@ -2946,7 +2952,9 @@ MD_API md_result md_view_axis(md_view *v, char axis, int sign)
 
 MD_API void md_view_layout(const md_view *v, int plot[4], int bar[4])
 {
-    int top = v->title ? 24 : 0, barw = (v->show_colorbar && v->field != MD_FIELD_NONE) ? 110 : 0;
+    /* small pictures get neither title nor bar rather than no plot */
+    int top = (v->title && v->height >= 100) ? 24 : 0;
+    int barw = (v->show_colorbar && v->field != MD_FIELD_NONE && v->width >= 240 && v->height >= 120) ? 110 : 0;
     plot[0] = 0; plot[1] = top; plot[2] = v->width - barw; plot[3] = v->height;
     if (barw) {
         bar[0] = v->width - barw + 12; bar[2] = bar[0] + 22;
@@ -3023,10 +3031,11 @@ MD_API md_result md_view_fit(md_model *m, md_view *v)
     {
         /* the middle of the box in world space: its screen coordinates
            along right and up, and along dir the mean does not matter */
-        double cr = 0.5 * (lo[0] + hi[0]), cu = 0.5 * (lo[1] + hi[1]), k;
+        double cr = 0.5 * (lo[0] + hi[0]), cu = 0.5 * (lo[1] + hi[1]);
         double sx = (plot[2] - plot[0]) * 0.94 / (hi[0] - lo[0] > 0 ? hi[0] - lo[0] : 1);
         double sy = (plot[3] - plot[1]) * 0.94 / (hi[1] - lo[1] > 0 ? hi[1] - lo[1] : 1);
-        for (k = 0; k < 3; k++) v->center[(int)k] = cr * r[(int)k] + cu * u[(int)k];
+        int q;
+        for (q = 0; q < 3; q++) v->center[q] = cr * r[q] + cu * u[q];
         v->pixels_per_m = sx < sy ? sx : sy;
     }
     return MD_OK;
@@ -3056,7 +3065,7 @@ static void md__draw_ball(md__scene *s, int e, const unsigned char base[3])
 {
     const md_model *m = s->m;
     double cx, cy, cz, rp = m->aR[e] * s->v.radius_scale * s->v.pixels_per_m;
-    const double L[3] = {-0.45, 0.55, 0.70}; /* towards the light, camera frame */
+    const double L[3] = {-0.6, 0.6, 0.529150262212918}; /* unit, towards the light: upper left, in front */
     int x0, x1, y0, y1, x, y;
     md_view_project(&s->v, m->aX[e], m->aY[e], m->aZ[e], &cx, &cy, &cz);
     if (!(rp > 0) || cx + rp < s->plot[0] || cx - rp > s->plot[2] || cy + rp < s->plot[1] || cy - rp > s->plot[3]) return;
@@ -3317,7 +3326,7 @@ MD_API md_result md_render(md_model *m, const md_view *view, md_image *img, doub
     if (s.v.show_cracks) md__draw_cracks(&s);
     md__draw_forces(&s);
     if (s.bar[2] > s.bar[0]) md__draw_colorbar(&s);
-    if (s.v.title) md_image_text(img, 8, 6, 2, black, s.v.title);
+    if (s.v.title && s.plot[1] > 0) md_image_text(img, 8, 6, 2, black, s.v.title);
     if (range_out) { range_out[0] = s.lo; range_out[1] = s.hi; }
     MD_FREE(val); MD_FREE(s.zbuf);
     return MD_OK;
@@ -3519,7 +3528,7 @@ MD_API md_result md_plot_curves(md_image *img, int width, int height, const char
                                 int n_y, const double *const *y, const char *const *names)
 {
     static const unsigned char black[3] = {0, 0, 0}, light[3] = {225, 225, 225}, white[3] = {255, 255, 255};
-    double xlo = 0, xhi = 0, ylo = 0, yhi = 0, st, t;
+    double xlo = 0, xhi = 0, ylo = 0, yhi = 0, st, t, t0;
     int L = 90, R, T = title ? 40 : 20, B, k, i;
     char lab[64];
     md_image fresh;
@@ -3540,8 +3549,11 @@ MD_API md_result md_plot_curves(md_image *img, int width, int height, const char
 #define MD__PX(v) (L + ((v) - xlo) / (xhi - xlo) * (R - L))
 #define MD__PY(v) (B - ((v) - ylo) / (yhi - ylo) * (B - T))
     /* grid, ticks and their labels */
+    /* ticks by count, t = first + k step: a step below the rounding of a
+       far-off axis (x near 1e20, range 1) must not stall the loop */
     st = md__nice_step(xhi - xlo, 6);
-    for (t = ceil(xlo / st - 1e-9) * st; t <= xhi + 1e-9 * st; t += st) {
+    t0 = ceil(xlo / st - 1e-9) * st;
+    for (i = 0; i < 40 && (t = t0 + i * st) <= xhi + 1e-9 * st; i++) {
         int px = (int)floor(MD__PX(t) + 0.5);
         md_image_line(img, px, T, px, B, light);
         md_image_line(img, px, B, px, B + 5, black);
@@ -3549,7 +3561,7 @@ MD_API md_result md_plot_curves(md_image *img, int width, int height, const char
         md_image_text(img, px - md_text_width(lab, 1) / 2, B + 9, 1, black, lab);
     }
     st = md__nice_step(yhi - ylo, 6);
-    for (t = ylo; t <= yhi + 1e-9 * st; t += st) {
+    for (i = 0; i < 40 && (t = ylo + i * st) <= yhi + 1e-9 * st; i++) {
         int py = (int)floor(MD__PY(t) + 0.5);
         md_image_line(img, L, py, R, py, light);
         md_image_line(img, L - 5, py, L, py, black);
@@ -3700,7 +3712,7 @@ MD_API md_result md_write_vtk(md_model *m, const char *path, const md_reference 
         fprintf(fp, "SCALARS %s double 1\nLOOKUP_TABLE default\n", md_field_name((md_field)f));
         for (e = 0; e < n; e++) fprintf(fp, "%.17g\n", isfinite(v[e]) ? v[e] : 0.0);
     }
-    fprintf(fp, "VECTORS velocity double\n");
+    fprintf(fp, "VECTORS velocity_xyz double\n"); /* "velocity" is the speed scalar */
     for (e = 0; e < n; e++)
         if (e < m->mNum) fprintf(fp, "%.17g %.17g %.17g\n", (double)m->mVX[e], (double)m->mVY[e], (double)m->mVZ[e]);
         else fprintf(fp, "0 0 0\n");
