@@ -2497,7 +2497,7 @@ typedef struct md__buf { unsigned char *p; size_t n, cap; int bad; } md__buf;
 
 static void md__buf_put(md__buf *b, const void *d, size_t n)
 {
-    if (b->bad) return;
+    if (b->bad || n == 0) return; /* n == 0 may come with d == NULL */
     if (b->n + n > b->cap) {
         size_t cap = b->cap ? b->cap : 4096;
         unsigned char *q;
@@ -4161,7 +4161,7 @@ static int md__ck_validate(md__ckl *L)
     if (!!t->nBall != !!t->cFilter || !!t->nBall != !!t->tFilter || !!t->nBall != !!t->nFn ||
         !!t->bFilter != !!t->nBreak || !!t->bFilter != !!t->nBondRate ||
         !!t->nFsX != !!t->nFsY || !!t->nFsX != !!t->nFsZ ||
-        (!t->nBall && (t->bFilter || t->nFsX || t->nClump)))
+        (!t->nBall && t->nFsX)) /* the shear arrays come with nBall; bond arrays may come first */
         return md__ck_bad(L, "the neighbour arrays are incomplete");
     for (e = 0; e + 1 < (size_t)t->aNum; e++) {
         if (!(fabs(t->aX[e]) < big && fabs(t->aY[e]) < big && fabs(t->aZ[e]) < big &&

@@ -169,7 +169,7 @@ static void settle_2d(void)
     die(&m, md_history_run(&m, &h, 2000, floor_force, forces), "run");
     print_energy(&m, "undamped: vibrating");
     die(&m, md_set_damping(&m, 0.1), "damping");
-    die(&m, md_history_run(&m, &h, 6000, floor_force, forces), "run");
+    die(&m, md_history_run(&m, &h, 4000, floor_force, forces), "run");
     print_energy(&m, "damped: at rest");
     printf("  the floor carries %.4f N, the weight is %.4f N\n", last(&h, MD_H_BUILTIN), 9.8 * m.mM[0] * m.mNum);
 
@@ -223,10 +223,10 @@ static void pile_3d(void)
            (long long)md_bond_count(&m), m.dT);
     print_energy(&m, "start");
     die(&m, md_history_init(&h, 100, 0, NULL, NULL), "history");
-    die(&m, md_history_run(&m, &h, 3000, NULL, NULL), "run");
+    die(&m, md_history_run(&m, &h, 2000, NULL, NULL), "run");
     print_energy(&m, "undamped: vibrating");
     die(&m, md_set_damping(&m, 0.05), "damping");
-    die(&m, md_history_run(&m, &h, 6000, NULL, NULL), "run");
+    die(&m, md_history_run(&m, &h, 4000, NULL, NULL), "run");
     print_energy(&m, "settled (damped)");
 
     v = md_default_view(&m);

@@ -638,7 +638,7 @@ static void test_corpus(void)
 #if !defined(_WIN32)
     DIR *d = opendir("tests/corpus");
     struct dirent *e;
-    int files = 0, wrong = 0, loaded = 0;
+    int files = 0, wrong = 0, loaded = 0, seeds_bad = 0;
     TEST("checkpoint: replay of the fuzz corpus in tests/corpus");
     if (!d) { CHECK(0, "tests/corpus missing"); return; }
     while ((e = readdir(d)) != NULL) {
@@ -660,12 +660,15 @@ static void test_corpus(void)
         r = md_checkpoint_load_memory(&m, buf, (size_t)n);
         if (r == MD_OK) { loaded++; if (m.dT > 0 && m.dT <= md_standard_dt(&m)) md_step(&m, 3); }
         else if (r != MD_ERR_FORMAT) wrong++;
+        /* the seeds are real models (one with walls only: bond arrays, no rows) */
+        if (strncmp(e->d_name, "seed_", 5) == 0 && r != MD_OK) { seeds_bad++; printf("    %s: %s\n", path, m.error); }
         md_model_free(&m);
         free(buf);
         files++;
     }
     closedir(d);
-    CHECK(files >= 3 && wrong == 0 && loaded >= 1, "%d files, %d loaded, %d gave another error", files, loaded, wrong);
+    CHECK(files >= 4 && wrong == 0 && loaded >= 4 && seeds_bad == 0, "%d files, %d loaded, %d gave another error, %d seeds refused",
+          files, loaded, wrong, seeds_bad);
 #endif
 }
 
