@@ -2371,6 +2371,8 @@ MD_API md_result md_element_stress(const md_model *m, md_real *out)
 MD_API md_result md_image_init(md_image *img, int w, int h)
 {
     unsigned char *p;
+    /* 2^28 pixels (768 MB) at most: refuses absurd sizes long before w*h*3
+       could overflow size_t on any platform */
     if (!img || w <= 0 || h <= 0 || (size_t)w * (size_t)h > ((size_t)1 << 28)) return MD_ERR_ARG;
     p = (unsigned char *)md__alloc((size_t)w * h, 3);
     if (!p) return MD_ERR_NOMEM;
@@ -2386,6 +2388,7 @@ MD_API void md_image_free(md_image *img)
     img->rgb = NULL; img->w = img->h = 0;
 }
 
+/* every primitive draws through here: the one place that clips */
 static void md__put(md_image *img, int x, int y, const unsigned char c[3])
 {
     unsigned char *p;
@@ -2462,7 +2465,7 @@ MD_API void md_image_text(md_image *img, int x, int y, int scale, const unsigned
 {
     int r, c, k;
     if (!img || !img->rgb || !text || scale < 1) return;
-    for (; *text; text++, x += 6 * scale) {
+    for (; *text; text++, x += 6 * scale) { /* cells of 6 dots: 5 of glyph, 1 of space */
         int ch = (unsigned char)*text;
         const unsigned char *g;
         if (ch < 32 || ch > 126) ch = '?';
@@ -2493,6 +2496,8 @@ MD_API void md_colormap(double t, unsigned char rgb[3])
 }
 
 /* ---- PNG: CRC32, Adler32, a small deflate, chunks ---- */
+/* A growing byte buffer. A failed allocation sets bad and makes every later
+   put a no-op, so a writer checks once, at the end. */
 typedef struct md__buf { unsigned char *p; size_t n, cap; int bad; } md__buf;
 
 static void md__buf_put(md__buf *b, const void *d, size_t n)
@@ -2584,6 +2589,7 @@ static const unsigned char md__dist_extra[30] = {0, 0, 0, 0, 1, 1, 2, 2, 3, 3, 4
 static void md__bits_match(md__bits *w, int len, int dist)
 {
     int k = 28, d = 29;
+    /* the largest base not above the value; extra bits carry the rest (RFC 1951 3.2.5) */
     while (md__len_base[k] > len) k--;
     md__bits_sym(w, 257 + k);
     md__bits_put(w, (uint32_t)(len - md__len_base[k]), md__len_extra[k]);
@@ -2606,6 +2612,8 @@ static md_result md__zlib(const unsigned char *d, size_t n, md__buf *out)
     if (!head) return MD_ERR_NOMEM;
     if (n > 0x7fffffff) { MD_FREE(head); return MD_ERR_ARG; }
     memset(head, 0xff, sizeof(int) << MD__HASH_BITS); /* -1: empty */
+    /* zlib header: CMF 0x78 = deflate with a 32 KB window; FLG 0x01 makes
+       CMF * 256 + FLG a multiple of 31 as RFC 1950 asks */
     md__buf_put(out, hdr, 2);
     w.out = out; w.acc = 0; w.n = 0;
     md__bits_put(&w, 1, 1); /* final block */
@@ -2617,6 +2625,8 @@ static md_result md__zlib(const unsigned char *d, size_t n, md__buf *out)
             int cand = head[h];
             head[h] = (int)i;
             if (cand >= 0 && i - (size_t)cand <= 32768) {
+                /* the match may overlap the bytes it produces (a run),
+                   which deflate allows; it never passes the end or 258 */
                 size_t lim = n - i < 258 ? n - i : 258, l = 0;
                 while (l < lim && d[(size_t)cand + l] == d[i + l]) l++;
                 if (l >= 3) { best = (int)l; dist = (int)(i - (size_t)cand); }
@@ -2632,6 +2642,7 @@ static md_result md__zlib(const unsigned char *d, size_t n, md__buf *out)
     }
     md__bits_sym(&w, 256);
     md__bits_put(&w, 0, 7); /* flush to a byte */
+    /* Adler-32 of the uncompressed bytes closes the zlib stream */
     for (i = 0; i < n; i++) { a = (a + d[i]) % 65521u; b = (b + a) % 65521u; }
     md__buf_u32be(out, b << 16 | a);
     MD_FREE(head);
@@ -2735,7 +2746,7 @@ MD_API md_result md_image_write_png(const md_image *img, const char *path)
     f = fopen(path, "wb");
     if (!f) return MD_ERR_IO;
     r = md_image_png_to(img, md__file_write, f);
-    if (fclose(f) != 0 && r == MD_OK) r = MD_ERR_IO;
+    if (fclose(f) != 0 && r == MD_OK) r = MD_ERR_IO; /* a full disk shows at close */
     return r;
 }
 
@@ -2831,7 +2842,7 @@ static double md__active_value(const md_model *m, md_field f, int i, const md_re
         if (!m->nBall) return 0;
         for (s = 0; s < m->nCol; s++) v += md__slot_elastic(m, i, (size_t)i * m->nCol + s);
         return v;
-    case MD_FIELD_COORDINATION:
+    case MD_FIELD_COORDINATION: /* a slot in contact and bonded counts once */
         if (!m->nBall) return 0;
         for (s = 0; s < m->nCol; s++) {
             size_t a = (size_t)i * m->nCol + s;
@@ -2860,7 +2871,7 @@ MD_API md_result md_field_values(md_model *m, md_field f, const md_reference *re
     if (md__field_is_heat(f) && !m->track_energy)
         return md__fail(m, MD_ERR_STATE, "md_field_values: field '%s' needs a model made with track_energy = 1",
                         md_field_name(f));
-    if (md__field_is_stress(f)) {
+    if (md__field_is_stress(f)) { /* once for all elements: it walks every row */
         stress = (md_real *)md__alloc((size_t)m->mNum * 6, sizeof(md_real));
         if (!stress) return md__fail(m, MD_ERR_NOMEM, "md_field_values: out of memory");
         md_element_stress(m, stress);
@@ -2925,7 +2936,7 @@ MD_API md_view md_default_view(const md_model *m)
     v.width = 800; v.height = 600;
     v.field = MD_FIELD_NONE;
     if (m && m->dims == 2) { v.dir[1] = 1; } /* the X-Z plane, X right, Z up */
-    else { v.dir[0] = 0.45; v.dir[1] = 1; v.dir[2] = -0.35; }
+    else { v.dir[0] = 0.45; v.dir[1] = 1; v.dir[2] = -0.35; } /* front right, above: a box shows three faces */
     v.up[2] = 1;
     v.range[0] = 0; v.range[1] = -1;
     v.slice_axis = -1;
@@ -2964,6 +2975,8 @@ MD_API void md_view_layout(const md_view *v, int plot[4], int bar[4])
         bar[0] = bar[1] = bar[2] = bar[3] = 0;
 }
 
+/* the one map world -> picture: rendering, fitting and the tests use it, so
+   what is drawn is where this says (orthographic: depth does not scale) */
 MD_API void md_view_project(const md_view *v, double x, double y, double z,
                             double *px, double *py, double *depth)
 {
@@ -3014,6 +3027,7 @@ MD_API md_result md_view_fit(md_model *m, md_view *v)
     md_result res = md__view_check(m, v, "md_view_fit");
     if (res != MD_OK) return res;
     md__view_basis(v, d, r, u);
+    /* the box of the shown discs in picture axes (right, up) */
     for (e = 0; e < m->aNum - 1; e++) {
         double p[2], R = m->aR[e] * v->radius_scale;
         int k;
@@ -3032,6 +3046,7 @@ MD_API md_result md_view_fit(md_model *m, md_view *v)
         /* the middle of the box in world space: its screen coordinates
            along right and up, and along dir the mean does not matter */
         double cr = 0.5 * (lo[0] + hi[0]), cu = 0.5 * (lo[1] + hi[1]);
+        /* 0.94: a margin of 3 % each side */
         double sx = (plot[2] - plot[0]) * 0.94 / (hi[0] - lo[0] > 0 ? hi[0] - lo[0] : 1);
         double sy = (plot[3] - plot[1]) * 0.94 / (hi[1] - lo[1] > 0 ? hi[1] - lo[1] : 1);
         int q;
@@ -3046,7 +3061,8 @@ typedef struct md__scene {
     md_model *m;
     md_view v;
     md_image *img;
-    float *zbuf;              /* depth per pixel of the plot area, +inf empty */
+    float *zbuf;              /* depth per pixel of the plot area, +inf empty;
+                                 float orders spheres well at half the memory */
     int plot[4], bar[4];
     double d[3], r[3], u[3];  /* camera frame */
     double lo, hi;            /* colour range */
@@ -3075,6 +3091,8 @@ static void md__draw_ball(md__scene *s, int e, const unsigned char base[3])
     if (y0 < s->plot[1]) y0 = s->plot[1];
     if (x1 > s->plot[2] - 1) x1 = s->plot[2] - 1;
     if (y1 > s->plot[3] - 1) y1 = s->plot[3] - 1;
+    /* pixel centres at +0.5, so a disc covers the same pixels wherever it
+       sits; the front of the sphere at a pixel is h / pixels_per_m nearer */
     for (y = y0; y <= y1; y++)
         for (x = x0; x <= x1; x++) {
             double dx = x + 0.5 - cx, dy = y + 0.5 - cy, q = dx * dx + dy * dy, h, depth, shade;
@@ -3104,6 +3122,8 @@ static void md__draw_line3(md__scene *s, const double a[3], const double b[3], c
     int k, n;
     md_view_project(&s->v, a[0], a[1], a[2], &ax, &ay, &az);
     md_view_project(&s->v, b[0], b[1], b[2], &bx, &by, &bz);
+    /* one pixel a step along the longer axis; depth is linear along the
+       line in an orthographic view, so interpolating it is exact */
     len = fabs(bx - ax) > fabs(by - ay) ? fabs(bx - ax) : fabs(by - ay);
     if (!(len < 1e5)) return;
     n = (int)len + 1;
@@ -3128,7 +3148,7 @@ static void md__draw_bonds(md__scene *s)
             size_t a = (size_t)i * m->nCol + t;
             int j = m->nBall[a];
             double p[3], q[3];
-            if (!m->bFilter[a] || (j < m->mNum && j < i)) continue;
+            if (!m->bFilter[a] || (j < m->mNum && j < i)) continue; /* a pair of actives: once */
             if (!md__shown(m, &s->v, i) && !md__shown(m, &s->v, j)) continue;
             p[0] = m->aX[i]; p[1] = m->aY[i]; p[2] = m->aZ[i];
             q[0] = m->aX[j]; q[1] = m->aY[j]; q[2] = m->aZ[j];
@@ -3146,6 +3166,7 @@ static void md__draw_cracks(md__scene *s)
     int e, half;
     for (e = 0; e < m->aNum - 1; e++) rmean += m->aR[e];
     rmean = m->aNum > 1 ? rmean / (m->aNum - 1) : 0;
+    /* marks scale with the elements, but stay visible and small (1..4) */
     half = (int)(0.25 * rmean * s->v.pixels_per_m);
     if (half < 1) half = 1;
     if (half > 4) half = 4;
@@ -3187,6 +3208,8 @@ static void md__draw_forces(md__scene *s)
         md_slot_force(m, i, t, f);
         if (sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) > fmax) fmax = sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
     }
+    /* the longest arrow 3 radii: long enough to read, short enough to stay
+       among the neighbours it belongs to */
     if (!(scale > 0)) scale = fmax > 0 ? 3.0 * m->aR[i] / fmax : 0;
     md_view_project(&s->v, c[0], c[1], c[2], &cx, &cy, NULL);
     rp = m->aR[i] * s->v.radius_scale * s->v.pixels_per_m;
@@ -3264,6 +3287,8 @@ static void md__auto_range(md__scene *s, const double *val)
     int e, any = 0;
     s->lo = s->v.range[0]; s->hi = s->v.range[1];
     if (s->lo < s->hi) return;
+    /* actives only: walls have no velocity, stress or heat, and their radius
+       or group would stretch the range of what the picture is about */
     for (e = 0; e < m->mNum; e++) {
         if (!md__shown(m, &s->v, e) || !isfinite(val[e])) continue;
         if (!any || val[e] < s->lo) s->lo = val[e];
@@ -3289,7 +3314,7 @@ MD_API md_result md_render(md_model *m, const md_view *view, md_image *img, doub
     if (r != MD_OK) return r;
     if (!img) return md__fail(m, MD_ERR_ARG, "md_render: NULL image");
     memset(&s, 0, sizeof s);
-    s.m = m; s.v = *view; s.img = img;
+    s.m = m; s.v = *view; s.img = img; /* a copy: fitting must not change the caller's view */
     if (!(s.v.pixels_per_m > 0) || !isfinite(s.v.pixels_per_m)) md_view_fit(m, &s.v);
     md_view_layout(&s.v, s.plot, s.bar);
     md__view_basis(&s.v, s.d, s.r, s.u);
@@ -3439,7 +3464,7 @@ MD_API md_result md_history_record(md_model *m, md_history *h, const double *use
         h->data = p;
         h->capRow = cap;
     }
-    md_energy(m, &e);
+    md_energy(m, &e); /* so a row and md_energy agree by construction */
     row = h->data + (size_t)h->nRow * h->nCol;
     row[MD_H_STEP] = (double)m->step;
     row[MD_H_TIME] = m->time;
@@ -3463,7 +3488,7 @@ MD_API md_result md_history_run(md_model *m, md_history *h, int64_t n, md_histor
     md_result r;
     if (!m || !h || n < 0 || h->every < 1) return md__fail(m, MD_ERR_ARG, "md_history_run: bad arguments");
     memset(vals, 0, sizeof vals);
-    if (fn) fn(m, user, vals);
+    if (fn) fn(m, user, vals); /* a row before the first step: curves start at the start */
     if ((r = md_history_record(m, h, vals)) != MD_OK) return r;
     while (done < n) {
         int64_t k = n - done < h->every ? n - done : h->every;
@@ -3495,7 +3520,8 @@ MD_API md_plot md_default_plot(void)
     return p;
 }
 
-/* a tick step of 1, 2 or 5 times a power of ten, about n ticks over w */
+/* a tick step of 1, 2 or 5 times a power of ten, about n ticks over w, so
+   ticks land on round numbers */
 static double md__nice_step(double w, int n)
 {
     double raw = w / n, mag = pow(10.0, floor(log10(raw))), f = raw / mag;
@@ -3570,7 +3596,8 @@ MD_API md_result md_plot_curves(md_image *img, int width, int height, const char
     }
     md_image_line(img, L, T, L, B, black); md_image_line(img, L, B, R, B, black);
     md_image_line(img, R, T, R, B, black); md_image_line(img, L, T, R, T, black);
-    /* curves: straight segments between the finite points */
+    /* curves: straight segments between the finite points, two pixels
+       thick so that they survive a picture being shown smaller */
     for (k = 0; k < n_y; k++)
         for (i = 1; i < n; i++) {
             double a = y[k][i - 1], b = y[k][i];
@@ -3613,7 +3640,7 @@ MD_API md_result md_plot_history(const md_history *h, const md_plot *p, md_image
         return MD_ERR_ARG;
     for (k = 0; k < p->n_y; k++) if (p->y_col[k] < 0 || p->y_col[k] >= h->nCol) return MD_ERR_ARG;
     if (h->nRow > 0x7fffffff) return MD_ERR_ARG;
-    /* columns out of the row-major table */
+    /* the table is row-major; curves want columns */
     cols = (double *)md__alloc((size_t)(p->n_y + 1) * (size_t)(h->nRow > 0 ? h->nRow : 1), sizeof(double));
     if (!cols) return MD_ERR_NOMEM;
     for (c = 0; c <= p->n_y; c++) {
@@ -3689,6 +3716,8 @@ MD_API md_result md_write_vtk(md_model *m, const char *path, const md_reference 
     if (!fp) { MD_FREE(val); return md__fail(m, MD_ERR_IO, "md_write_vtk: cannot open '%s'", path); }
     n = m->aNum - 1;
     nb = md_bond_count(m);
+    /* ASCII with 17 digits: every double reads back exactly and any reader
+       takes it (legacy binary would have to be big-endian) */
     fprintf(fp, "# vtk DataFile Version 3.0\nmatdem.h %s step %lld time %.17g\nASCII\nDATASET POLYDATA\n",
             MATDEM_VERSION_STRING, (long long)m->step, m->time);
     fprintf(fp, "POINTS %d double\n", n);
@@ -3743,7 +3772,7 @@ MD_API md_result md_write_csv(md_model *m, const char *path, const md_reference 
             double v = val[(size_t)f * n + e];
             if (!md__field_in_file(m, (md_field)f, ref)) continue;
             if (isfinite(v)) fprintf(fp, ",%.17g", v);
-            else fprintf(fp, ",nan");
+            else fprintf(fp, ",nan"); /* not 0: a spreadsheet must not average walls in */
         }
         fprintf(fp, "\n");
     }
@@ -3815,6 +3844,7 @@ static void md__ckw_begin(md__ckw *w, const char *tag, uint64_t len)
     md__le(c, len, 8);
     md__ckw_raw(w, c, 8);
 }
+/* the CRC goes out after the chunk and is not part of it */
 static void md__ckw_end(md__ckw *w)
 {
     unsigned char c[4];
@@ -3841,11 +3871,13 @@ static void md__ckw_array(md__ckw *w, char table, int occ, const md__field *f, u
     md__le(h, f->size, 4);
     md__le(h + 4, count, 8);
     md__ckw_raw(w, h, 12);
+    /* straight from the model's memory: no copy, so any size streams */
     md__ckw_raw(w, md__fget(*f), count * f->size);
     md__ckw_end(w);
 }
 
-/* how many earlier entries of the table share entry k's name */
+/* how many earlier entries of the table share entry k's name: the five
+   heats are all "mHeat[k]" in the table, told apart by this */
 static int md__occurrence(const md__field *f, int k)
 {
     int c = 0, q;
@@ -3965,7 +3997,7 @@ typedef struct md__ckr {
     uint64_t len, pos;
     md__crc crc;
     uint32_t run;
-    int io_error;
+    int io_error;             /* a failing read, told apart from a short file */
 } md__ckr;
 
 static int md__ckr_read(md__ckr *r, void *dst, uint64_t n)
@@ -4030,6 +4062,8 @@ static int md__ck_modl(md__ckl *L, const unsigned char *p, uint64_t len)
     for (k = 0; k < MD__CK_MODL_INTS; k++) v[k] = md__unle(p + 4 + 8 * k, 8);
     if (v[0] < 1 || v[0] > 0x7ffffff0u) return md__ck_bad(L, "aNum %llu out of range", (unsigned long long)v[0]);
     if (v[1] > v[0] - 1) return md__ck_bad(L, "mNum %llu > aNum - 1", (unsigned long long)v[1]);
+    /* a row cannot list more elements than there are: this bounds the slot
+       arrays' allocation before any of them is seen */
     if (v[2] < 1 || v[2] > (v[0] > 1 ? v[0] : 1)) return md__ck_bad(L, "nCol %llu out of range", (unsigned long long)v[2]);
     if ((v[3] != 2 && v[3] != 3) || v[4] > 1 || v[5] > 1 || v[6] > 1 || v[8] > 1 || v[9] > 1 || v[10] > 0x7fffffffu)
         return md__ck_bad(L, "MODL chunk: a setting out of range");
@@ -4068,7 +4102,7 @@ static int md__ck_mats(md__ckl *L, const unsigned char *p, uint64_t len)
         double v[MD__CK_MAT_DBLS];
         for (q = 0; q < MD__CK_MAT_DBLS; q++) v[q] = md__bitsd(md__unle(e + 32 + 8 * q, 8));
         memcpy(t->name, e, 32);
-        t->name[31] = 0;
+        t->name[31] = 0; /* a hostile name cannot run past its bytes */
         t->E = v[0]; t->nu = v[1]; t->Tu = v[2]; t->Cu = v[3]; t->mui = v[4]; t->rho = v[5]; t->d = v[6];
         for (q = 0; q < 6; q++) t->rate[q] = v[7 + q];
         t->kn = v[13]; t->ks = v[14]; t->xb = v[15]; t->fb = v[16]; t->fs0 = v[17]; t->mup = v[18]; t->mass = v[19];
@@ -4149,6 +4183,8 @@ static int md__ck_validate(md__ckl *L)
 {
     md_model *t = &L->t;
     md__field f[MD__MAX_FIELDS];
+    /* far below the overflow of their squares, so distances and the
+       neighbour grid stay finite when the model steps */
     const double big = sizeof(md_real) >= 8 ? 1e150 : 1e15;
     size_t e, ns = (size_t)t->mNum * t->nCol;
     int n, k;
@@ -4238,6 +4274,8 @@ static md_result md__ck_load(md_model *m, md__ckl *L, const char *fn)
     md_log_fn log = m->log;
     void *user = m->log_user;
     int ok;
+    /* parsed into a model of its own and swapped in only when complete and
+       valid: a refusal leaves m exactly as it was */
     L->t.log = NULL; /* messages go to m, once, below */
     ok = md__ck_parse(L);
     if (!ok) {

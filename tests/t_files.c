@@ -615,7 +615,7 @@ static void test_checkpoint_hostile(void)
     {
         size_t end = s.n - 16; /* END chunk: 12 + 0 + 4 */
         unsigned char extra[12 + 5 + 4];
-        memcpy(extra, "GRPS", 4);
+        memcpy(extra, "XTRA", 4); /* a tag no version uses: GRPS is taken by groups */
         md__le(extra + 4, 5, 8);
         memcpy(extra + 12, "hello", 5);
         memcpy(q, s.p, end);
