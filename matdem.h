@@ -466,6 +466,7 @@ typedef enum md_field {
     MD_FIELD_NONE,          /* one colour for all */
     MD_FIELD_RADIUS,        /* aR, m */
     MD_FIELD_MASS,          /* mM, kg */
+    MD_FIELD_KN,            /* aKN, element normal stiffness, N/m */
     MD_FIELD_VELOCITY,      /* |v|, m/s */
     MD_FIELD_VX, MD_FIELD_VY, MD_FIELD_VZ,
     MD_FIELD_DISPLACEMENT,  /* |x - x_ref| since an md_reference, m */
@@ -2765,7 +2766,7 @@ MD_API md_result md_image_write_ppm(const md_image *img, const char *path)
 
 /* ---- fields ---- */
 static const char *const md__field_names[MD_FIELD_COUNT][2] = {
-    {"none", ""}, {"radius", "m"}, {"mass", "kg"},
+    {"none", ""}, {"radius", "m"}, {"mass", "kg"}, {"kn", "N/m"},
     {"velocity", "m/s"}, {"vx", "m/s"}, {"vy", "m/s"}, {"vz", "m/s"},
     {"displacement", "m"}, {"dx", "m"}, {"dy", "m"}, {"dz", "m"},
     {"sxx", "Pa"}, {"syy", "Pa"}, {"szz", "Pa"}, {"sxy", "Pa"}, {"sxz", "Pa"}, {"syz", "Pa"},
@@ -2881,6 +2882,7 @@ MD_API md_result md_field_values(md_model *m, md_field f, const md_reference *re
         double v = NAN;
         if (f == MD_FIELD_NONE) v = 0;
         else if (f == MD_FIELD_RADIUS) v = m->aR[e];
+        else if (f == MD_FIELD_KN) v = m->aKN[e];
         else if (f == MD_FIELD_GROUP) v = m->groupId[e];
         else if (f == MD_FIELD_MATERIAL) v = m->aMatId[e];
         else if (md__field_is_disp(f)) {

@@ -710,10 +710,14 @@ static void test_csv_elements(void)
 static void test_vtk(void)
 {
     md_model m;
+    md_reference ref;
     char cmd[512];
     TEST("VTK legacy file read by VTK's reader, equal to the CSV");
     tf_block(&m, 6, 4);
-    CHECK(md_write_vtk(&m, "build/tf.vtk", NULL) == MD_OK && md_write_csv(&m, "build/tf_vtk.csv", NULL) == MD_OK, "write");
+    md_reference_take(&m, &ref);
+    md_step(&m, 100); /* displacements that are not zero */
+    CHECK(md_write_vtk(&m, "build/tf.vtk", &ref) == MD_OK && md_write_csv(&m, "build/tf_vtk.csv", &ref) == MD_OK, "write");
+    md_reference_free(&ref);
 #if !defined(_WIN32)
     if (system("/usr/bin/python3 -c 'import vtk' >/dev/null 2>&1") == 0) {
         snprintf(cmd, sizeof cmd, "/usr/bin/python3 tools/vtk_check.py build/tf.vtk build/tf_vtk.csv %d %lld",
