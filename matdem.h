@@ -3194,47 +3194,63 @@ static void md__draw_cracks(md__scene *s)
     }
 }
 
-/* element v.element: a black ring and its contact forces from its centre,
-   tension red, compression blue, arrow heads at the tips */
+/* a line two pixels wide in colour c inside a white halo, so it reads on
+   any colour of the map */
+static void md__halo_line(md_image *img, double x0, double y0, double x1, double y1, const unsigned char c[3])
+{
+    static const unsigned char white[3] = {255, 255, 255};
+    int dx, dy;
+    if (!(fabs(x0) < 1e5 && fabs(y0) < 1e5 && fabs(x1) < 1e5 && fabs(y1) < 1e5)) return;
+    for (dy = -1; dy <= 2; dy++)
+        for (dx = -1; dx <= 2; dx++)
+            md_image_line(img, (int)floor(x0) + dx, (int)floor(y0) + dy, (int)floor(x1) + dx, (int)floor(y1) + dy, white);
+    for (dy = 0; dy <= 1; dy++)
+        for (dx = 0; dx <= 1; dx++)
+            md_image_line(img, (int)floor(x0) + dx, (int)floor(y0) + dy, (int)floor(x1) + dx, (int)floor(y1) + dy, c);
+}
+
+/* element v.element: a ring and its contact forces as arrows from its
+   centre, tension red, compression blue */
 static void md__draw_forces(md__scene *s)
 {
     const md_model *m = s->m;
-    static const unsigned char black[3] = {0, 0, 0}, red[3] = {220, 0, 0}, blue[3] = {0, 60, 230};
+    static const unsigned char black[3] = {0, 0, 0}, white[3] = {255, 255, 255};
+    static const unsigned char red[3] = {220, 0, 0}, blue[3] = {0, 60, 230};
     int i = s->v.element, t, k;
     double fmax = 0, scale = s->v.force_scale, cx, cy, rp, c[3];
     if (i < 0 || !m->nBall) return;
     c[0] = m->aX[i]; c[1] = m->aY[i]; c[2] = m->aZ[i];
     for (t = 0; t < m->nCol; t++) {
         md_real f[3];
+        double fl;
         if (m->nBall[(size_t)i * m->nCol + t] == m->aNum - 1) continue;
         md_slot_force(m, i, t, f);
-        if (sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) > fmax) fmax = sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+        fl = sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+        if (fl > fmax) fmax = fl;
     }
     /* the longest arrow 3 radii: long enough to read, short enough to stay
        among the neighbours it belongs to */
     if (!(scale > 0)) scale = fmax > 0 ? 3.0 * m->aR[i] / fmax : 0;
     md_view_project(&s->v, c[0], c[1], c[2], &cx, &cy, NULL);
     rp = m->aR[i] * s->v.radius_scale * s->v.pixels_per_m;
-    for (k = 0; k < 720 && rp < 1e5; k++) {
-        double a = k * MD__PI / 360.0;
+    for (k = 0; k < 1440 && rp < 1e5; k++) { /* black ring in a white one */
+        double a = k * MD__PI / 720.0;
+        md__put(s->img, (int)floor(cx + (rp + 1) * cos(a)), (int)floor(cy + (rp + 1) * sin(a)), white);
         md__put(s->img, (int)floor(cx + rp * cos(a)), (int)floor(cy + rp * sin(a)), black);
     }
     for (t = 0; t < m->nCol; t++) {
         size_t a = (size_t)i * m->nCol + t;
         md_real f[3];
-        double tip[3], tx, ty, ang;
+        double tx, ty, ang;
         const unsigned char *col = m->nFn[a] > 0 ? red : blue;
         if (m->nBall[a] == m->aNum - 1) continue;
         md_slot_force(m, i, t, f);
         if (f[0] == 0 && f[1] == 0 && f[2] == 0) continue;
-        for (k = 0; k < 3; k++) tip[k] = c[k] + f[k] * scale;
-        md__draw_line3(s, c, tip, col, 0);
-        md_view_project(&s->v, tip[0], tip[1], tip[2], &tx, &ty, NULL);
+        md_view_project(&s->v, c[0] + f[0] * scale, c[1] + f[1] * scale, c[2] + f[2] * scale, &tx, &ty, NULL);
+        md__halo_line(s->img, cx, cy, tx, ty, col);
         ang = atan2(ty - cy, tx - cx);
-        if (fabs(tx) < 1e5 && fabs(ty) < 1e5)
-            for (k = -1; k <= 1; k += 2)
-                md_image_line(s->img, (int)tx, (int)ty, (int)(tx - 7 * cos(ang + k * 0.45)),
-                              (int)(ty - 7 * sin(ang + k * 0.45)), col);
+        for (k = -1; k <= 1; k += 2) /* the head: two strokes back from the tip */
+            md__halo_line(s->img, tx, ty, tx - 9 * cos(ang + k * 0.45), ty - 9 * sin(ang + k * 0.45), col);
     }
 }
 

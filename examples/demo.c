@@ -105,6 +105,18 @@ static void make_block_2d(md_model *m, double vz0)
 
 static double last(const md_history *h, int col) { return h->data[(h->nRow - 1) * h->nCol + col]; }
 
+/* the active element nearest to (x, 0, z) */
+static int nearest(const md_model *m, double x, double z)
+{
+    int e, best = 0;
+    double d, bd = 1e300;
+    for (e = 0; e < m->mNum; e++) {
+        d = (m->aX[e] - x) * (m->aX[e] - x) + (m->aZ[e] - z) * (m->aZ[e] - z);
+        if (d < bd) { bd = d; best = e; }
+    }
+    return best;
+}
+
 static void impact_2d(void)
 {
     static md_real forces[3 * 4096];
@@ -127,10 +139,13 @@ static void impact_2d(void)
     for (k = 0; k < 8; k++) { /* a frame every 100 steps through the contact */
         die(&m, md_frames_write(&m, &fr), "frame");
         die(&m, md_history_run(&m, &h, 100, floor_force, forces), "run");
-        if (k == 3) { /* mid-impact: the forces on an element of the bottom row */
+        if (k == 1) { /* mid-impact: the forces on an element of the bottom row */
             md_view f = md_default_view(&m);
-            f.element = 15; f.field = MD_FIELD_SZZ; f.slice_axis = 0; f.slice_lo = 0.04; f.slice_hi = 0.12;
-            f.title = "2D impact: contact forces of element 15";
+            static char title[64];
+            f.element = nearest(&m, 0.08, 0.005);
+            f.field = MD_FIELD_SZZ; f.slice_axis = 0; f.slice_lo = 0.04; f.slice_hi = 0.12;
+            snprintf(title, sizeof title, "2D impact: contact forces of element %d", f.element);
+            f.title = title;
             die(&m, md_render_file(&m, &f, OUT "impact_element_forces.png"), "picture");
         }
     }
