@@ -299,6 +299,14 @@ typedef struct md_model {
     int rebuild_every_step;     /* 1: rebuild nBall every step (testing) */
     int reference_kernel;       /* 1: step with the plain reference kernel
                                    (default 0, or 1 with MATDEM_REFERENCE_KERNEL) */
+    int watchdog;               /* 1 (default): md_step stops with MD_ERR_UNSTABLE
+                                   on NaN, dT above 4 x standard, an element
+                                   moving > dSide/2 in one step or leaving the
+                                   domain (md_set_domain) */
+    int domain_on;
+    double domain[6];           /* lo x y z, hi x y z, m */
+    int64_t dtChecked;          /* step and dT of the last dT check */
+    double dtCheckedValue;
     /* time */
     int64_t step;               /* steps taken */
     double time;                /* simulated time, s */
@@ -396,6 +404,9 @@ MD_API md_result md_step(md_model *m, int64_t n);
    along the model's longest side */
 MD_API int64_t md_standard_balance_steps(const md_model *m, double x);
 MD_API md_result md_balance_standard(md_model *m, double x);
+/* the domain elements must stay in (the watchdog stops stepping when one
+   leaves); lo = hi = NULL switches the check off */
+MD_API md_result md_set_domain(md_model *m, const double lo[3], const double hi[3]);
 
 /* ==========================================================================
    10. Energy bookkeeping
@@ -1038,6 +1049,7 @@ MD_API md_result md_model_init(md_model *m, const md_model_desc *desc)
 #ifdef MATDEM_REFERENCE_KERNEL
     m->reference_kernel = 1;
 #endif
+    m->watchdog = 1;
     m->nCol = 1;
     m->aNum = 1; /* the virtual element */
     n = md__a_fields(m, f);
@@ -1523,6 +1535,7 @@ static md_result md__grid_build(md_model *m)
     for (e = 0; e < nE; e++) {
         for (k = 0; k < 3; k++) {
             double v = P[k][e];
+            if (!isfinite(v)) return MD_ERR_UNSTABLE;
             if (e == 0 || v < lo[k]) lo[k] = v;
             if (e == 0 || v > hi[k]) hi[k] = v;
         }
@@ -1789,7 +1802,8 @@ MD_API md_result md_set_nearby_ball(md_model *m)
     md_result r;
     if (!m) return MD_ERR_ARG;
     r = md__rebuild(m);
-    if (r != MD_OK) return md__fail(m, r, "md_set_nearby_ball: out of memory");
+    if (r != MD_OK) return md__fail(m, r, "md_set_nearby_ball: %s%s", md_result_string(r),
+                                      r == MD_ERR_UNSTABLE ? " (an element is not finite)" : "");
     return MD_OK;
 }
 
@@ -2323,28 +2337,41 @@ static int md__force_pass(md_model *m, int damp)
     return events;
 }
 
-/* first half of velocity Verlet: x += v dt + a dt^2 / 2 for free DOF; returns
-   the largest squared displacement since the last neighbour build */
-static md_real md__position_pass(md_model *m)
+/* what the position pass saw: the largest squared drift since the last
+   neighbour build and squared displacement in this step, and whether some
+   element is no longer finite or left the domain (the watchdog's inputs) */
+typedef struct md__moved { md_real drift2, step2; int bad; } md__moved;
+
+/* first half of velocity Verlet: x += v dt + a dt^2 / 2 for free DOF */
+static md__moved md__position_pass(md_model *m)
 {
     const md_real dt = (md_real)m->dT;
-    const int energy = m->track_energy;
-    md_real maxd2 = 0;
-    int i;
-    MD__OMP_FOR_MAX(maxd2)
+    const int energy = m->track_energy, dom = m->domain_on;
+    const md_real lx = (md_real)m->domain[0], ly = (md_real)m->domain[1], lz = (md_real)m->domain[2];
+    const md_real hx = (md_real)m->domain[3], hy = (md_real)m->domain[4], hz = (md_real)m->domain[5];
+    md_real maxd2 = 0, maxs2 = 0;
+    int i, bad = 0;
+#ifdef _OPENMP
+#pragma omp parallel for schedule(static) reduction(max : maxd2, maxs2) reduction(| : bad) if (m->mNum >= MD__OMP_MIN_ROWS)
+#endif
     for (i = 0; i < m->mNum; i++) {
         const unsigned char fix = m->mFix[i];
         const md_real dx = (fix & 1) ? 0 : (m->mVX[i] + (md_real)0.5 * m->mAX[i] * dt) * dt;
         const md_real dy = (fix & 2) ? 0 : (m->mVY[i] + (md_real)0.5 * m->mAY[i] * dt) * dt;
         const md_real dz = (fix & 4) ? 0 : (m->mVZ[i] + (md_real)0.5 * m->mAZ[i] * dt) * dt;
-        md_real ex, ey, ez, d2;
+        md_real ex, ey, ez, d2, s2;
         m->aX[i] += dx; m->aY[i] += dy; m->aZ[i] += dz;
         m->aDX[i] = m->aMX[i] + dx; m->aDY[i] = m->aMY[i] + dy; m->aDZ[i] = m->aMZ[i] + dz;
         if (energy)
             m->mEgrav[i] -= m->mGX[i] * m->aDX[i] + m->mGY[i] * m->aDY[i] + m->mGZ[i] * m->aDZ[i];
         ex = m->aX[i] - m->aX0[i]; ey = m->aY[i] - m->aY0[i]; ez = m->aZ[i] - m->aZ0[i];
         d2 = ex * ex + ey * ey + ez * ez;
+        s2 = dx * dx + dy * dy + dz * dz;
         if (d2 > maxd2) maxd2 = d2;
+        if (s2 > maxs2) maxs2 = s2;
+        bad |= !(d2 < (md_real)1e300); /* NaN or infinite */
+        if (dom) bad |= (m->aX[i] < lx) | (m->aX[i] > hx) | (m->aY[i] < ly) | (m->aY[i] > hy) |
+                        (m->aZ[i] < lz) | (m->aZ[i] > hz);
     }
     if (m->anyMoved) /* moved walls: their step displacement and drift */
         for (i = m->mNum; i < m->aNum - 1; i++) {
@@ -2353,7 +2380,73 @@ static md_real md__position_pass(md_model *m)
             m->aDX[i] = m->aMX[i]; m->aDY[i] = m->aMY[i]; m->aDZ[i] = m->aMZ[i];
             if (d2 > maxd2) maxd2 = d2;
         }
-    return maxd2;
+    {
+        md__moved r;
+        r.drift2 = maxd2; r.step2 = maxs2; r.bad = bad;
+        return r;
+    }
+}
+
+/* The watchdog, after a position pass that saw something: name the cause and
+   the element. An element that moved more than half the search margin in
+   one step may have passed contacts the neighbour matrix never saw. */
+static md_result md__watch(md_model *m, const md__moved *mv)
+{
+    int i;
+    double lim = 0.25 * m->dSide * m->dSide;
+    for (i = 0; i < m->mNum; i++) {
+        double x = m->aX[i], y = m->aY[i], z = m->aZ[i];
+        double dx = m->aDX[i], dy = m->aDY[i], dz = m->aDZ[i], s2 = dx * dx + dy * dy + dz * dz;
+        if (!isfinite(x) || !isfinite(y) || !isfinite(z) || !isfinite(s2))
+            return md__fail(m, MD_ERR_UNSTABLE, "md_step: step %lld: element %d is no longer finite (NaN or inf): "
+                            "check dT, stiffness and the forces you set", (long long)m->step, i);
+        if (m->domain_on && (x < m->domain[0] || x > m->domain[3] || y < m->domain[1] || y > m->domain[4] ||
+                             z < m->domain[2] || z > m->domain[5]))
+            return md__fail(m, MD_ERR_UNSTABLE, "md_step: step %lld: element %d left the domain at "
+                            "(%g, %g, %g): an explosion, or walls too soft for the load",
+                            (long long)m->step, i, x, y, z);
+        if (mv->step2 > lim && s2 > lim)
+            return md__fail(m, MD_ERR_UNSTABLE, "md_step: step %lld: element %d moved %g m in one step, more "
+                            "than half the search margin dSide = %g m, so contacts may be missed: dT is too "
+                            "large for its speed (%g m/s)", (long long)m->step, i, sqrt(s2), m->dSide,
+                            sqrt(s2) / m->dT);
+    }
+    return MD_OK;
+}
+
+/* dT against the stiffest element: beyond 4 x the standard step (1/12.5 of
+   the shortest element period) velocity Verlet becomes unstable in a dense
+   packing (MatDEM's own advice is "at most 4 x"). */
+static md_result md__check_dt(md_model *m)
+{
+    int i, worst = -1;
+    double tmin = 0;
+    for (i = 0; i < m->mNum; i++) {
+        double t = md_element_period(m, i);
+        if (t > 0 && (worst < 0 || t < tmin)) { tmin = t; worst = i; }
+    }
+    m->dtChecked = m->step;
+    m->dtCheckedValue = m->dT;
+    if (worst >= 0 && m->dT > tmin / 12.5 * (1 + 1e-12))
+        return md__fail(m, MD_ERR_UNSTABLE, "md_step: dT = %g s is above the stable limit %g s (4 x the standard "
+                        "step, 1/12.5 of the period %g s of element %d, kn = %g N/m, m = %g kg): lower dT "
+                        "(md_set_standard_dt), or set m->watchdog = 0 to run anyway",
+                        m->dT, tmin / 12.5, tmin, worst, (double)m->aKN[worst], (double)m->mM[worst]);
+    return MD_OK;
+}
+
+MD_API md_result md_set_domain(md_model *m, const double lo[3], const double hi[3])
+{
+    int k;
+    if (!m) return MD_ERR_ARG;
+    if (!lo || !hi) { m->domain_on = 0; return MD_OK; }
+    for (k = 0; k < 3; k++)
+        if (!(lo[k] < hi[k]) || !isfinite(lo[k]) || !isfinite(hi[k]))
+            return md__fail(m, MD_ERR_ARG, "md_set_domain: need lo < hi, finite, in every direction (%c: %g, %g)",
+                            'X' + k, lo[k], hi[k]);
+    for (k = 0; k < 3; k++) { m->domain[k] = lo[k]; m->domain[3 + k] = hi[k]; }
+    m->domain_on = 1;
+    return MD_OK;
 }
 
 static void md__clear_moves(md_model *m)
@@ -2420,15 +2513,26 @@ MD_API md_result md_step(md_model *m, int64_t n)
     if (!(m->dSide > 0) && m->mNum > 0)
         return md__fail(m, MD_ERR_STATE, "md_step: search margin dSide = %g must be > 0", m->dSide);
     if ((r = md__ensure_rows(m)) != MD_OK || (r = md__ensure_scratch(m)) != MD_OK)
-        return md__fail(m, r, "md_step: out of memory building nBall");
+        return md__fail(m, r, "md_step: building nBall: %s%s", md_result_string(r),
+                        r == MD_ERR_UNSTABLE ? " (an element is not finite)" : "");
     for (i = 0; i < m->mNum && !damp; i++) damp = m->mVis[i] != 0;
+    if (m->watchdog && n > 0 && m->needPrime && (r = md__check_dt(m)) != MD_OK) return r;
     if (m->needPrime && n > 0 && md__prime(m) > 0 && md__log_cracks(m) != MD_OK)
         return md__fail(m, MD_ERR_NOMEM, "md_step: out of memory for the crack log");
     for (k = 0; k < n; k++) {
-        md_real maxd2 = md__position_pass(m);
-        if (m->rebuild_every_step || 4 * maxd2 > (md_real)(m->dSide * m->dSide)) {
+        md__moved mv;
+        if (m->watchdog && (m->needPrime || m->dT != m->dtCheckedValue || m->step - m->dtChecked >= 1000 ||
+                            m->step < m->dtChecked) &&
+            (r = md__check_dt(m)) != MD_OK)
+            return r;
+        mv = md__position_pass(m);
+        if (m->watchdog && (mv.bad || 4 * mv.step2 > (md_real)(m->dSide * m->dSide)) &&
+            (r = md__watch(m, &mv)) != MD_OK)
+            return r;
+        if (m->rebuild_every_step || 4 * mv.drift2 > (md_real)(m->dSide * m->dSide)) {
             if ((r = md__rebuild(m)) != MD_OK || (r = md__ensure_scratch(m)) != MD_OK)
-                return md__fail(m, r, "md_step: out of memory rebuilding nBall");
+                return md__fail(m, r, "md_step: rebuilding nBall: %s%s", md_result_string(r),
+                                r == MD_ERR_UNSTABLE ? " (an element is not finite)" : "");
         }
         if (md__force_pass(m, damp) > 0 && md__log_cracks(m) != MD_OK)
             r = md__fail(m, MD_ERR_NOMEM, "md_step: out of memory for the crack log (cracks lost)");

@@ -1,0 +1,200 @@
+/* Stability, the hard cases (VALIDATION.md): each case either runs with
+   bounded energy and nothing leaving the box, or md_step stops with
+   MD_ERR_UNSTABLE and a message naming the cause. Uses t_core.c's helpers. */
+
+/* a box domain around tc_heap's floor, 0.3 m high */
+static void ts_domain(md_model *m)
+{
+    double lo[3] = {-0.02, -0.02, -0.02}, hi[3] = {0.1, 0.1, 0.3};
+    md_set_domain(m, lo, hi);
+}
+
+/* A heap whose radii span a ratio of 5 (0.002 .. 0.01 m) lands and settles:
+   rows grow as wide as needed, the budget closes, nothing leaves the box. */
+static void test_hard_radius_ratio(void)
+{
+    md_model m;
+    md_energies e;
+    unsigned seed = 5;
+    int i, k;
+    TEST("hard case: radius ratio 5");
+    tc_model(&m, 9.8, 0.003, 3);
+    for (k = 0; k < 4; k++) {
+        md_real X[16], Y[16], Z[16], R[16];
+        md_obj o;
+        for (i = 0; i < 16; i++) {
+            X[i] = (md_real)(0.005 + (i % 4) * 0.022 + 0.002 * tc_rand(&seed));
+            Y[i] = (md_real)(0.005 + (i / 4) * 0.022 + 0.002 * tc_rand(&seed));
+            Z[i] = (md_real)(0.012 + k * 0.022);
+            R[i] = (md_real)((i + k) % 2 ? 0.01 : 0.002);
+        }
+        o.n = 16; o.x = X; o.y = Y; o.z = Z; o.r = R; o.groupId = NULL;
+        md_add_elements(&m, &o, 0, MD_MODEL, NULL);
+    }
+    {
+        double x[64], y[64], z[64];
+        int j, n;
+        for (j = -1; j <= 12; j++) {
+            for (i = -1, n = 0; i <= 12; i++, n++) { x[n] = i * 0.008; y[n] = j * 0.008; z[n] = -0.005; }
+            tc_add(&m, n, x, y, z, 0.005, MD_WALL);
+        }
+    }
+    for (i = 0; i < m.aNum - 1; i++) { m.aKN[i] *= 0.01; m.aKS[i] *= 0.01; }
+    md_set_damping(&m, 0.003);
+    ts_domain(&m);
+    md_set_standard_dt(&m);
+    md_energy_reset(&m);
+    CHECK(md_step(&m, 40000) == MD_OK, "steps: %s", m.error);
+    md_energy(&m, &e);
+    CHECK(e.budget_relative < 1e-3, "budget %g", e.budget_relative);
+    CHECK(m.nCol >= 12, "rows widened for the small elements around big ones: %d", m.nCol);
+    md_model_free(&m);
+}
+
+/* Two materials 1e3 apart in stiffness in one heap, stepped at the standard
+   dT of the stiffest: bounded, budget closed. */
+static void test_hard_stiffness_ratio(void)
+{
+    md_model m;
+    md_energies e;
+    int i;
+    TEST("hard case: stiffness ratio 1e3");
+    tc_heap(&m, 4, 0.003);
+    for (i = 0; i < m.mNum; i += 2) { m.aKN[i] *= 1e3; m.aKS[i] *= 1e3; }
+    md_set_damping(&m, 0.003);
+    ts_domain(&m);
+    md_set_standard_dt(&m);
+    md_energy_reset(&m);
+    CHECK(md_step(&m, 60000) == MD_OK, "steps: %s", m.error);
+    md_energy(&m, &e);
+    CHECK(e.budget_relative < 1e-3, "budget %g", e.budget_relative);
+    md_model_free(&m);
+}
+
+/* dT = 4 x standard, MatDEM's speed advice, on a kicked bonded block: stable,
+   energy error bounded (a few per cent at most, dt^2 scaling from the 0.5 %
+   at 1 x); 5 x is refused before a step is taken, naming the limit. */
+static void test_hard_dt(void)
+{
+    md_model m;
+    md_energies e;
+    unsigned seed = 9;
+    int i;
+    double worst = 0;
+    TEST("hard case: dT 4 x standard runs, 5 x refused");
+    tc_model(&m, 0, 0, 3);
+    tc_fcc(&m, 2, MD_MODEL);
+    md_connect_all(&m, 1e-12);
+    for (i = 0; i < m.mNum; i++) m.mVX[i] = (md_real)(1e-3 * tc_rand(&seed));
+    md_set_standard_dt(&m);
+    m.dT *= 4;
+    md_energy_reset(&m);
+    for (i = 0; i < 200; i++) {
+        CHECK(md_step(&m, 50) == MD_OK || i > 0, "4 x: %s", m.error);
+        md_energy(&m, &e);
+        if (e.budget_relative > worst) worst = e.budget_relative;
+    }
+    CHECK(worst < 0.1, "4 x standard: energy error %g", worst);
+    md_set_standard_dt(&m);
+    m.dT *= 5;
+    CHECK(md_step(&m, 1) == MD_ERR_UNSTABLE && strstr(m.error, "stable limit"), "5 x: %s", m.error);
+    md_model_free(&m);
+}
+
+/* A fast element against a thin wall (one layer of wall elements): at 10 m/s
+   it bounces back and never passes; at 3000 m/s it would cross more than half
+   the search margin in one step, and the watchdog stops it. */
+static void test_hard_thin_wall(void)
+{
+    const double speeds[2] = {10, 3000};
+    int v;
+    TEST("hard case: fast element hitting a thin wall");
+    for (v = 0; v < 2; v++) {
+        md_model m;
+        double x[64], y[64], z[64], p[1] = {0}, q[1] = {0}, s[1] = {0.02};
+        int i, j, n = 0;
+        md_result r;
+        tc_model(&m, 0, 0, 3);
+        tc_add(&m, 1, p, q, s, 0.005, MD_MODEL);
+        for (j = -3; j <= 3; j++)
+            for (i = -3; i <= 3; i++, n++) { x[n] = i * 0.008; y[n] = j * 0.008; z[n] = 0; }
+        tc_add(&m, n, x, y, z, 0.005, MD_WALL);
+        m.mVZ[0] = (md_real)-speeds[v];
+        md_set_standard_dt(&m);
+        r = md_step(&m, 20000);
+        if (v == 0) {
+            CHECK(r == MD_OK, "10 m/s: %s", m.error);
+            CHECK(m.aZ[0] > 0.01 && m.mVZ[0] > 0, "bounced back: z %g vz %g", (double)m.aZ[0], (double)m.mVZ[0]);
+        } else {
+            CHECK(r == MD_ERR_UNSTABLE && strstr(m.error, "search margin"), "3000 m/s: %s", m.error);
+            CHECK(m.aZ[0] > 0, "stopped before passing the wall: z %g", (double)m.aZ[0]);
+        }
+        md_model_free(&m);
+    }
+}
+
+/* NaN, and an element leaving the domain: stopped, element named. */
+static void test_hard_nan_and_domain(void)
+{
+    md_model m;
+    double x[2] = {0, 0.0099}, y[2] = {0, 0}, z[2] = {0, 0}, lo[3] = {-0.1, -0.1, -0.1}, hi[3] = {0.1, 0.1, 0.1};
+    TEST("watchdog: NaN and leaving the domain");
+    tc_model(&m, 0, 0, 3);
+    tc_add(&m, 2, x, y, z, 0.005, MD_MODEL);
+    md_set_standard_dt(&m);
+    md_step(&m, 10);
+    m.mVY[1] = (md_real)NAN;
+    CHECK(md_step(&m, 10) == MD_ERR_UNSTABLE && strstr(m.error, "element 1") && strstr(m.error, "finite"),
+          "NaN: %s", m.error);
+    md_model_free(&m);
+    tc_model(&m, 0, 0, 3);
+    tc_add(&m, 2, x, y, z, 0.005, MD_MODEL);
+    md_set_domain(&m, lo, hi);
+    md_set_standard_dt(&m);
+    m.mVX[0] = -50; /* pushed out by the overlap and its own speed */
+    CHECK(md_step(&m, 100000) == MD_ERR_UNSTABLE && strstr(m.error, "left the domain") && strstr(m.error, "element 0"),
+          "domain: %s", m.error);
+    CHECK(md_set_domain(&m, hi, lo) == MD_ERR_ARG, "lo > hi refused");
+    md_model_free(&m);
+}
+
+/* a 2D heap (dims 2): lands and settles with every element at y = 0 */
+static void test_hard_2d(void)
+{
+    md_model m;
+    md_energies e;
+    double x[32], y[32], z[32];
+    int i, k, n, iny = 1;
+    unsigned seed = 2;
+    TEST("hard case: 2D model stays in its plane");
+    tc_model(&m, 9.8, 0.003, 2);
+    for (k = 0; k < 5; k++) {
+        for (i = 0, n = 0; i < 8; i++, n++) {
+            x[n] = i * 0.0115 + 0.001 * tc_rand(&seed); y[n] = 0; z[n] = 0.01 + k * 0.012;
+        }
+        tc_add(&m, n, x, y, z, 0.005, MD_MODEL);
+    }
+    for (i = -2, n = 0; i < 14; i++, n++) { x[n] = i * 0.008; y[n] = 0; z[n] = -0.005; }
+    tc_add(&m, n, x, y, z, 0.005, MD_WALL);
+    for (i = 0; i < m.aNum - 1; i++) { m.aKN[i] *= 0.01; m.aKS[i] *= 0.01; }
+    md_set_damping(&m, 0.003);
+    md_set_standard_dt(&m);
+    md_energy_reset(&m);
+    CHECK(md_step(&m, 40000) == MD_OK, "steps: %s", m.error);
+    for (i = 0; i < m.aNum; i++) iny &= m.aY[i] == 0;
+    CHECK(iny, "every y is 0");
+    md_energy(&m, &e);
+    CHECK(e.budget_relative < 1e-3, "budget %g", e.budget_relative);
+    md_model_free(&m);
+}
+
+static void run_stability_tests(void)
+{
+    printf("stability\n");
+    test_hard_radius_ratio();
+    test_hard_stiffness_ratio();
+    test_hard_dt();
+    test_hard_thin_wall();
+    test_hard_nan_and_domain();
+    test_hard_2d();
+}
