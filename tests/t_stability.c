@@ -81,13 +81,13 @@ static void test_hard_dt(void)
     unsigned seed = 9;
     int i;
     double worst = 0;
-    TEST("hard case: dT 4 x standard runs, 5 x refused");
+    TEST("hard case: dT 4 x standard (T/12.5) runs, 5 x refused");
     tc_model(&m, 0, 0, 3);
     tc_fcc(&m, 2, MD_MODEL);
     md_connect_all(&m, 1e-12);
     for (i = 0; i < m.mNum; i++) m.mVX[i] = (md_real)(1e-3 * tc_rand(&seed));
-    md_set_standard_dt(&m);
-    m.dT *= 4;
+    /* 4 x the standard step before its rounding down: T / 12.5 */
+    m.dT = md_element_period(&m, 0) / 12.5;
     md_energy_reset(&m);
     for (i = 0; i < 200; i++) {
         CHECK(md_step(&m, 50) == MD_OK || i > 0, "4 x: %s", m.error);
@@ -95,8 +95,7 @@ static void test_hard_dt(void)
         if (e.budget_relative > worst) worst = e.budget_relative;
     }
     CHECK(worst < 0.1, "4 x standard: energy error %g", worst);
-    md_set_standard_dt(&m);
-    m.dT *= 5;
+    m.dT = 5 * md_element_period(&m, 0) / 50;
     CHECK(md_step(&m, 1) == MD_ERR_UNSTABLE && strstr(m.error, "stable limit"), "5 x: %s", m.error);
     md_model_free(&m);
 }
