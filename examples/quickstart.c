@@ -1,0 +1,31 @@
+/* The README's 20-line program: a bonded column of 10 elements on a floor
+   element settles under gravity, then prints its energies. */
+#define MATDEM_IMPLEMENTATION
+#include "matdem.h"
+
+int main(void)
+{
+    md_model m;
+    md_material rock;
+    md_energies e;
+    md_real x[11], y[11], z[11], r[11];
+    md_obj column = {10, x, y, z, r, NULL}, floor = {1, x + 10, y + 10, z + 10, r + 10, NULL};
+    int k, mat;
+    for (k = 0; k < 11; k++) { x[k] = y[k] = 0; z[k] = 0.01 * (k < 10 ? k : -1); r[k] = 0.005; }
+    md_model_init(&m, NULL);                                  /* 3D, g = 9.8 along -Z */
+    md_material_init(&rock, "rock", 3e9, 0.2, 1e6, 1e7, 0.6, 2600, 0.01); /* E nu Tu Cu mui rho d */
+    if (md_add_material(&m, &rock, &mat) || md_add_elements(&m, &column, mat, MD_MODEL, NULL) ||
+        md_add_elements(&m, &floor, mat, MD_WALL, NULL) || md_connect_all(&m, 1e-9)) {
+        printf("refused: %s\n", md_last_error(&m));
+        return 1;
+    }
+    md_set_damping(&m, 0.1);                                  /* 10 % of critical */
+    md_set_standard_dt(&m);
+    md_energy_reset(&m);
+    md_step(&m, 20000);
+    md_energy(&m, &e);
+    printf("t = %.4f s: kinetic %.3g J, elastic %.3g J, gravity %.3g J, heat %.3g J, budget %.1e\n",
+           m.time, e.kinetic, e.elastic, e.gravity, e.heat_total, e.budget_relative);
+    md_model_free(&m);
+    return 0;
+}
