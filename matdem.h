@@ -93,6 +93,8 @@
      9. Stepping: damping, velocity Verlet, time step, balance
     10. Energy bookkeeping
     11. Read-back: slot forces, wall forces, element stress
+    15. Groups and group operations
+    16. Box builder and the MatDEM workflow
 */
 #ifndef MATDEM_H
 #define MATDEM_H
@@ -309,6 +311,11 @@ typedef struct md_model {
     md_log_fn log;
     void *log_user;
     char error[256];
+    /* groups (section 15): MatDEM d.GROUP; the per-element id is groupId */
+    struct md_group *groups;    /* nGroup named id lists, in the order added */
+    int nGroup, capGroup;
+    struct md_force_cut *forceCuts; /* md_remove_group_force: pairs of sets */
+    int nForceCut;
     /* internal (md__): capacities, grid, scratch */
     int capA, capM, capCol;
     int needRebuild, anyMoved, nRebuild;
@@ -423,6 +430,236 @@ MD_API md_result md_element_contact_force(const md_model *m, md_real *fx, md_rea
 /* element stress tensor of each active element: out has 6 * mNum entries,
    xx yy zz xy xz yz per element, Pa, tension positive */
 MD_API md_result md_element_stress(const md_model *m, md_real *out);
+
+/* ==========================================================================
+   15. Groups and group operations (MatDEM d.GROUP; seed 2.3, table 2.4-1)
+   ========================================================================== */
+/* MatDEM's group id convention for m->groupId (every element has one) */
+enum {
+    MD_GID_NONE = 0,                        /* ungrouped */
+    MD_GID_LEFB = -1, MD_GID_RIGB = -2, MD_GID_FROB = -3,   /* boundaries */
+    MD_GID_BACB = -4, MD_GID_BOTB = -5, MD_GID_TOPB = -6,
+    MD_GID_LEFPLATEN = 1, MD_GID_RIGPLATEN = 2, MD_GID_FROPLATEN = 3, /* platens */
+    MD_GID_BACPLATEN = 4, MD_GID_BOTPLATEN = 5, MD_GID_TOPPLATEN = 6,
+    MD_GID_SAMPLE = 10,
+    MD_GID_CLUMP_FIRST = -11                /* clumps: -11, -12, ... (reserved) */
+};
+
+/* one named group: a set of element ids. The ids are kept ascending and are
+   renumbered with the model (deleted elements leave the group); a group never
+   owns its elements: deleting the group (md_del_group) keeps them. */
+typedef struct md_group {
+    char name[32];
+    int n, cap;
+    int *ids;      /* element ids, ascending */
+    int protect;   /* 1: its elements cannot be deleted (MatDEM groupProtect) */
+    int mat;       /* MatDEM groupMat: material id, or -1 for none */
+} md_group;
+
+/* md_remove_group_force: a pair of element sets (ascending ids) that exert no
+   force on each other; renumbered with the model */
+typedef struct md_force_cut {
+    int nA, nB;
+    int *a, *b;
+} md_force_cut;
+
+/* d.addGroup(gName, gId): define (or redefine) a group from n element ids
+   (repeats dropped). Names are 1..31 characters and must not start with
+   "group" (MatDEM reserves them); a protected group cannot be redefined. */
+MD_API md_result md_add_group(md_model *m, const char *name, int n, const int *ids);
+/* the group of that name, or NULL */
+MD_API const md_group *md_get_group(const md_model *m, const char *name);
+/* d.delGroup: forget the group (its elements stay); refuses protected groups */
+MD_API md_result md_del_group(md_model *m, const char *name);
+/* d.protectGroup (on = 1) and its inverse (on = 0) */
+MD_API md_result md_protect_group(md_model *m, const char *name, int on);
+/* write id into m->groupId of every element of the group (MatDEM groupId) */
+MD_API md_result md_set_group_id(md_model *m, const char *name, int id);
+/* d.connectGroup(g1[, g2]): bond the pairs inside g1 (g2 NULL) or between g1
+   and g2 whose gap Xn <= gap */
+MD_API md_result md_connect_group(md_model *m, const char *g1, const char *g2, double gap);
+/* d.breakGroup(g1[, g2]): unbond inside g1 (g2 NULL) or between g1 and g2 */
+MD_API md_result md_break_group(md_model *m, const char *g1, const char *g2);
+/* d.connectGroupOuter / d.breakGroupOuter: the group's links to every element
+   outside it */
+MD_API md_result md_connect_group_outer(md_model *m, const char *g, double gap);
+MD_API md_result md_break_group_outer(md_model *m, const char *g);
+/* d.setGroupOuterBondRate: nBondRate (strength multiplier of Fb and Fs0) of
+   every slot between the group and the rest, for weak (< 1) or strong joints.
+   Slots that enter a row later start at rate 1. */
+MD_API md_result md_set_group_outer_bond_rate(md_model *m, const char *g, double rate);
+/* d.removeGroupForce(g1, g2): from now on no force acts between the present
+   elements of g1 and g2: their bonds are cut and the pairs never enter the
+   neighbour matrix again (a slot with no pair gives exactly zero force). Up
+   to 32 such pairs of sets; they follow renumbering. */
+MD_API md_result md_remove_group_force(md_model *m, const char *g1, const char *g2);
+/* d.moveGroup: forced move by (dx, dy, dz), walls and fixed DOF too */
+MD_API md_result md_move_group(md_model *m, const char *g, double dx, double dy, double dz);
+/* d.rotateGroup: rotate the group by angle_deg in plane "XY", "XZ" or "YZ"
+   (from the first axis towards the second) about center (NULL: the group's
+   mean position), as a forced move. 2D models allow "XZ" only. */
+MD_API md_result md_rotate_group(md_model *m, const char *g, const char *plane,
+                                 double angle_deg, const double center[3]);
+/* resultant contact force on the group's elements (walls included), N: the
+   boundary and platen forces MatDEM reads back */
+MD_API md_result md_group_force(const md_model *m, const char *g, double f[3]);
+/* d.delElement(ids): delete elements; refused (model unchanged) if any is in
+   a protected group. Every id-holding structure is renumbered; old2new (may
+   be NULL) gets the old aNum entries: the new id, or -1 for deleted. */
+MD_API md_result md_del_element(md_model *m, int n, const int *ids, int *old2new);
+/* d.delElement({g1, g2, ...}): the elements of several groups in one call */
+MD_API md_result md_del_group_elements(md_model *m, int n_groups, const char *const *names,
+                                       int *old2new);
+/* d.minusGroup(g1, g2, ratio): delete the elements of g1 that overlap an
+   element of g2 whose radius is multiplied by ratio (distance < r1 + ratio r2).
+   Elements that are in both groups are kept. old2new as md_del_element. */
+MD_API md_result md_minus_group(md_model *m, const char *g1, const char *g2, double ratio,
+                                int *old2new);
+/* d.group2Obj: a free-standing copy (x, y, z, r, groupId) of the group that
+   md_add_elements accepts; release it with md_obj_free */
+MD_API md_result md_group2obj(const md_model *m, const char *g, md_obj *out);
+MD_API void md_obj_free(md_obj *obj);
+/* d.setGroupMat: record a material for the group; d.groupMat2Model: give
+   every group with a material (in table order) that material's element
+   values, scaled by radius; actives also get mass, damping (m->damping_rate)
+   and body force = gravity anew. Velocities are kept. */
+MD_API md_result md_set_group_mat(md_model *m, const char *g, int mat_id);
+MD_API md_result md_group_mat2model(md_model *m);
+
+/* ==========================================================================
+   16. Box builder and the MatDEM workflow (obj_Box, MODEL.md 8)
+   ========================================================================== */
+typedef enum md_box_type {
+    MD_BOX_NONE = 0,       /* boundaries only */
+    MD_BOX_BOT_PLATEN,     /* bottom platen */
+    MD_BOX_TOP_PLATEN,     /* top platen (MatDEM's default) */
+    MD_BOX_SLOPE,          /* no platens and no top boundary: cut into a slope later */
+    MD_BOX_TRIAXIAL        /* all six platens (four in 2D) */
+} md_box_type;
+
+/* platen / boundary index 0..5 = lef rig fro bac bot top; the platen group
+   id is index + 1, the boundary group id -(index + 1) */
+enum { MD_LEF, MD_RIG, MD_FRO, MD_BAC, MD_BOT, MD_TOP };
+
+typedef struct md_box_desc {
+    double W, L, H;        /* sampleW, sampleL, sampleH: inner size, m; L = 0: 2D */
+    double ballR;          /* mean element radius, m */
+    double distriRate;     /* radius spread: max/min diameter = (1 + distriRate)^2 */
+    uint64_t seed;         /* same seed, same model */
+    md_box_type type;
+    int mat;               /* material id of every element the box makes */
+    double wall_spacing;   /* boundary element spacing / diameter (0.8) */
+    double boundary_expand;/* boundaries reach this many diameters past the corners (2) */
+    double packing;        /* solid fraction the deposited sample should reach:
+                              sets the number of elements (3D 0.6, 2D 0.8) */
+} md_box_desc;
+
+/* defaults for a W x L x H box of radius-ballR elements of material mat */
+MD_API md_box_desc md_default_box(double W, double L, double H, double ballR, int mat);
+
+/* what the builder made; the workflow calls read and update it */
+typedef struct md_box {
+    md_box_desc desc;
+    int dims;
+    double thickness;       /* out-of-plane depth for stresses in 2D: 2 ballR, m */
+    double top;             /* Z of the inner face of topB (>= H: the loose model is taller), m */
+    double sample_weight;   /* sum of m g over the sample at build, N */
+    double platen_stress[6];/* Pa on each platen, negative = compression */
+    double gravity;         /* g the body forces are built from, m/s^2 */
+} md_box;
+
+/* MatDEM B.buildInitialModel + createSample: into an empty model (dims 2 for
+   L = 0, else 3) add the loose sample (group "sample", id 10, on a cubic
+   lattice with random radii, no overlaps), the platens of the type (groups
+   lefPlaten..topPlaten, ids 1..6, sideways DOF fixed; empty groups otherwise)
+   and the six boundaries (lefB..topB, ids -1..-6, walls, protected; froB and
+   bacB are empty in 2D). Sets the standard dT. */
+MD_API md_result md_box_build(md_model *m, const md_box_desc *desc, md_box *box);
+
+/* gravity deposition (MatDEM B.gravitySediment) */
+typedef struct md_sediment_desc {
+    double random_speed;   /* random initial speed of each element, m/s */
+    double random_rate;    /* random-motion phase: x of md_balance_standard */
+    double settle_rate;    /* settling phase: x of md_balance_standard */
+    double g_boost;        /* random phase: g rises linearly with height from g at the
+                              bottom to g_boost g at the top (1: off) */
+    double damping_rate;   /* vRate during deposition */
+} md_sediment_desc;
+MD_API md_sediment_desc md_default_sediment(const md_box *box);
+MD_API md_result md_box_gravity_sediment(md_model *m, md_box *box, const md_sediment_desc *s);
+
+/* MatDEM B.compactSample(rate): the top platen pushes with rate x the sample
+   weight (default 2); balance x standard; the load stays on */
+MD_API md_result md_box_compact(md_model *m, md_box *box, double rate, double x);
+/* platen stress (negative = compression, pushes into the sample): becomes the
+   platen elements' body force mG (equal shares) on top of gravity */
+MD_API md_result md_box_set_platen_stress(md_model *m, md_box *box, int platen, double stress);
+/* the face area a platen stress acts on, m^2 (2D: length x thickness) */
+MD_API double md_box_face_area(const md_box *box, int face);
+/* set g and rebuild every body force (gravity + platen stresses) */
+MD_API md_result md_box_set_gravity(md_model *m, md_box *box, double g);
+/* MatDEM's gravity reduction: times x (g /= 10, 200 steps), then one standard
+   balance; g stays reduced */
+MD_API md_result md_box_reduce_gravity(md_model *m, md_box *box, int times);
+
+/* MatDEM d.balanceBondedModel: bond every touching pair (Xn <= 0), balance x
+   standard with the bonds unbreakable, then give the bonds their strength
+   back; a freshly assigned stiffer material relaxes without exploding. dT is
+   lowered to the standard dT if larger. balanceBondedModel0: the same with
+   friction off during the balance. */
+MD_API md_result md_balance_bonded_model(md_model *m, double x);
+MD_API md_result md_balance_bonded_model0(md_model *m, double x);
+
+/* Uniaxial compression / direct tension of a box sample (type topPlaten):
+   the side boundaries are switched off (tiny stiffness, no friction, as
+   MatDEM does), gravity is set to 0, and the top platen stress grows by
+   stress_step per stage, each balanced, until the force on botB falls
+   below drop_ratio of its peak. Tension first bonds the sample to botB and the
+   top platen. Strains are read from the sample's own end and side layers
+   (one diameter thick), so contact compliance at the platens stays out. */
+typedef enum md_load_mode { MD_LOAD_COMPRESSION, MD_LOAD_TENSION } md_load_mode;
+typedef struct md_load_desc {
+    md_load_mode mode;
+    double stress_step;   /* Pa per stage (magnitude) */
+    double balance_rate;  /* x of md_balance_standard per stage */
+    int max_stages;
+    double drop_ratio;    /* stop when |force| < drop_ratio * peak */
+    double bond_gap;      /* tension: gap for bonding to botB and the platen, m */
+    double damping_rate;  /* vRate during the test */
+    /* optional curve, tension positive: axial strain, axial stress (Pa, from
+       the botB force), lateral strain; curve_cap entries each (NULL: none) */
+    double *strain, *stress, *lateral;
+    int curve_cap;
+} md_load_desc;
+typedef struct md_load_result {
+    double E;             /* Pa, slope of stress-strain between 10 % and 50 % of peak */
+    double nu;            /* -lateral / axial strain slope over the same range */
+    double peak;          /* peak |stress|, Pa: Cu (compression) or Tu (tension) */
+    double peak_strain;   /* |axial strain| at the peak */
+    int stages;           /* stages run */
+    int n_curve;          /* curve points written */
+} md_load_result;
+/* defaults: stress_step = expected_strength / 40 */
+MD_API md_load_desc md_default_load(md_load_mode mode, double expected_strength);
+MD_API md_result md_box_load_test(md_model *m, md_box *box, const md_load_desc *d,
+                                  md_load_result *out);
+
+/* The whole MatDEM standard test in one call, for demos and tests: a box
+   W x L x H (MatDEM: 0.1 x 0.1 x 0.2 m) deposited and compacted with a soft
+   copy of the rock (E x soft_rate: long time steps), gravity reduced, the
+   rock given to every group, balanceBondedModel, then md_box_load_test. The
+   model lives only inside the call. */
+typedef struct md_block_test_desc {
+    md_material rock;     /* tested material; its d is set to 2 ballR */
+    double W, L, H;       /* m */
+    double ballR;         /* m */
+    double distriRate;
+    uint64_t seed;
+    double soft_rate;     /* deposition stiffness / rock stiffness */
+    md_load_desc load;
+} md_block_test_desc;
+MD_API md_block_test_desc md_default_block_test(const md_material *rock, double ballR, md_load_mode mode);
+MD_API md_result md_block_test(const md_block_test_desc *t, md_load_result *out, md_log_fn log, void *log_user);
 
 #endif /* MATDEM_H */
 
@@ -789,6 +1026,8 @@ MD_API md_result md_model_init(md_model *m, const md_model_desc *desc)
     return MD_OK;
 }
 
+static void md__groups_free(md_model *m); /* section 15 */
+
 MD_API void md_model_free(md_model *m)
 {
     md__field f[MD__MAX_FIELDS];
@@ -800,6 +1039,7 @@ MD_API void md_model_free(md_model *m)
     MD_FREE(m->Mats); MD_FREE(m->cracks);
     MD_FREE(m->gridStart); MD_FREE(m->gridIds); MD_FREE(m->gridCell);
     MD_FREE(m->rowScratch);
+    md__groups_free(m);
     {
         md_log_fn log = m->log;
         void *user = m->log_user;
@@ -990,10 +1230,13 @@ static md_result md__renumber(md_model *m, const int *old2new, int mNew, int aNe
     return MD_OK;
 }
 
-/* ids held outside the arrays: the crack log (groups join here later) */
+static void md__groups_renumber(md_model *m, const int *old2new, int aOld); /* section 15 */
+
+/* ids held outside the arrays: the crack log and the group table */
 static void md__renumber_extra(md_model *m, const int *old2new, int aOld)
 {
     int64_t c;
+    md__groups_renumber(m, old2new, aOld);
     for (c = 0; c < m->nCrack; c++) {
         md_crack *k = &m->cracks[c];
         k->i = (k->i >= 0 && k->i < aOld) ? old2new[k->i] : -1;
@@ -1302,7 +1545,10 @@ MD__INLINE int md__in_range(const md_model *m, int i, int j)
     return dx * dx + dy * dy + dz * dz < rr * rr;
 }
 
-/* candidates of row i from the grid: count, and the first cap of them in out */
+static int md__force_cut(const md_model *m, int i, int j); /* section 15 */
+
+/* candidates of row i from the grid: count, and the first cap of them in out;
+   pairs cut by md_remove_group_force never enter a row */
 static int md__row_candidates(const md_model *m, int i, int *out, int cap)
 {
     int c = m->gridCell[i], cx = c % m->gridN[0], cy = (c / m->gridN[0]) % m->gridN[1];
@@ -1318,6 +1564,7 @@ static int md__row_candidates(const md_model *m, int i, int *out, int cap)
                 for (k = m->gridStart[cell]; k < m->gridStart[cell + 1]; k++) {
                     int j = m->gridIds[k];
                     if (j == i || !md__in_range(m, i, j)) continue;
+                    if (m->nForceCut && md__force_cut(m, i, j)) continue;
                     if (n < cap) out[n] = j;
                     n++;
                 }
@@ -2122,6 +2369,1193 @@ MD_API md_result md_element_stress(const md_model *m, md_real *out)
         for (s = 0; s < 6; s++) o[s] /= V;
     }
     return MD_OK;
+}
+
+/* ==========================================================================
+   15. Groups and group operations
+   ========================================================================== */
+static int md__cmp_int(const void *a, const void *b)
+{
+    int x = *(const int *)a, y = *(const int *)b;
+    return (x > y) - (x < y);
+}
+
+/* sort ascending and drop repeats; returns the new count */
+static int md__sort_unique(int *ids, int n)
+{
+    int k, w = 0;
+    if (n > 1) qsort(ids, (size_t)n, sizeof *ids, md__cmp_int);
+    for (k = 0; k < n; k++)
+        if (w == 0 || ids[k] != ids[w - 1]) ids[w++] = ids[k];
+    return w;
+}
+
+static int md__in_sorted(const int *ids, int n, int id)
+{
+    int lo = 0, hi = n - 1;
+    while (lo <= hi) {
+        int mid = (lo + hi) / 2;
+        if (ids[mid] == id) return 1;
+        if (ids[mid] < id) lo = mid + 1; else hi = mid - 1;
+    }
+    return 0;
+}
+
+static void md__groups_free(md_model *m)
+{
+    int g;
+    for (g = 0; g < m->nGroup; g++) MD_FREE(m->groups[g].ids);
+    for (g = 0; g < m->nForceCut; g++) { MD_FREE(m->forceCuts[g].a); MD_FREE(m->forceCuts[g].b); }
+    MD_FREE(m->groups); MD_FREE(m->forceCuts);
+    m->groups = NULL; m->forceCuts = NULL;
+    m->nGroup = m->capGroup = m->nForceCut = 0;
+}
+
+/* map a sorted id list through old2new in place (deleted ids leave it); a
+   stable active/wall partition can reorder ids, hence the sort. Needs no
+   memory, so renumbering cannot fail here. */
+static int md__renumber_list(int *ids, int n, const int *old2new, int aOld)
+{
+    int k, w = 0;
+    for (k = 0; k < n; k++) {
+        int o = ids[k], nn = (o >= 0 && o < aOld) ? old2new[o] : -1;
+        if (nn >= 0) ids[w++] = nn;
+    }
+    if (w > 1) qsort(ids, (size_t)w, sizeof *ids, md__cmp_int);
+    return w;
+}
+
+static void md__groups_renumber(md_model *m, const int *old2new, int aOld)
+{
+    int g;
+    for (g = 0; g < m->nGroup; g++)
+        m->groups[g].n = md__renumber_list(m->groups[g].ids, m->groups[g].n, old2new, aOld);
+    for (g = 0; g < m->nForceCut; g++) {
+        md_force_cut *c = &m->forceCuts[g];
+        c->nA = md__renumber_list(c->a, c->nA, old2new, aOld);
+        c->nB = md__renumber_list(c->b, c->nB, old2new, aOld);
+    }
+}
+
+/* is the pair (i, j) cut by md_remove_group_force? (neighbour search only) */
+static int md__force_cut(const md_model *m, int i, int j)
+{
+    int k;
+    for (k = 0; k < m->nForceCut; k++) {
+        const md_force_cut *c = &m->forceCuts[k];
+        if ((md__in_sorted(c->a, c->nA, i) && md__in_sorted(c->b, c->nB, j)) ||
+            (md__in_sorted(c->b, c->nB, i) && md__in_sorted(c->a, c->nA, j)))
+            return 1;
+    }
+    return 0;
+}
+
+static int md__group_index(const md_model *m, const char *name)
+{
+    int g;
+    if (!m || !name) return -1;
+    for (g = 0; g < m->nGroup; g++)
+        if (strcmp(m->groups[g].name, name) == 0) return g;
+    return -1;
+}
+
+MD_API const md_group *md_get_group(const md_model *m, const char *name)
+{
+    int g = md__group_index(m, name);
+    return g >= 0 ? &m->groups[g] : NULL;
+}
+
+/* the group named, or a refusal naming the call */
+static md_group *md__group_or_fail(md_model *m, const char *name, const char *fn, md_result *r)
+{
+    int g = md__group_index(m, name);
+    *r = MD_OK;
+    if (g < 0) {
+        *r = md__fail(m, MD_ERR_ARG, "%s: no group named '%s'", fn, name ? name : "(null)");
+        return NULL;
+    }
+    return &m->groups[g];
+}
+
+MD_API md_result md_add_group(md_model *m, const char *name, int n, const int *ids)
+{
+    int g, *copy;
+    md_group *grp;
+    md_result r;
+    if (!m || !name) return md__fail(m, MD_ERR_ARG, "md_add_group: NULL argument");
+    if (!name[0] || strlen(name) >= sizeof grp->name)
+        return md__fail(m, MD_ERR_ARG, "md_add_group: group name must have 1..31 characters");
+    if (strncmp(name, "group", 5) == 0)
+        return md__fail(m, MD_ERR_ARG, "md_add_group: '%s': names starting with \"group\" are "
+                        "reserved (MatDEM keeps groupId, groupProtect, groupMat there)", name);
+    if ((r = md__check_set(m, n, ids, "md_add_group")) != MD_OK) return r;
+    g = md__group_index(m, name);
+    if (g >= 0 && m->groups[g].protect)
+        return md__fail(m, MD_ERR_STATE, "md_add_group: group '%s' is protected and cannot be redefined", name);
+    copy = (int *)md__alloc((size_t)n, sizeof(int));
+    if (!copy) return md__fail(m, MD_ERR_NOMEM, "md_add_group: out of memory");
+    if (n > 0) memcpy(copy, ids, (size_t)n * sizeof(int));
+    n = md__sort_unique(copy, n);
+    if (g < 0) {
+        if (m->nGroup == m->capGroup) {
+            int cap = m->capGroup ? 2 * m->capGroup : 16;
+            md_group *p = (md_group *)MD_REALLOC(m->groups, (size_t)cap * sizeof *p);
+            if (!p) { MD_FREE(copy); return md__fail(m, MD_ERR_NOMEM, "md_add_group: out of memory"); }
+            m->groups = p;
+            m->capGroup = cap;
+        }
+        g = m->nGroup++;
+        grp = &m->groups[g];
+        memset(grp, 0, sizeof *grp);
+        snprintf(grp->name, sizeof grp->name, "%s", name);
+        grp->mat = -1;
+    } else {
+        grp = &m->groups[g];
+        MD_FREE(grp->ids);
+    }
+    grp->ids = copy;
+    grp->n = grp->cap = n;
+    return MD_OK;
+}
+
+MD_API md_result md_del_group(md_model *m, const char *name)
+{
+    md_result r;
+    md_group *grp = md__group_or_fail(m, name, "md_del_group", &r);
+    int g;
+    if (!grp) return r;
+    if (grp->protect)
+        return md__fail(m, MD_ERR_STATE, "md_del_group: group '%s' is protected (md_protect_group(m, name, 0) "
+                        "lifts it)", name);
+    g = (int)(grp - m->groups);
+    MD_FREE(grp->ids);
+    memmove(m->groups + g, m->groups + g + 1, (size_t)(m->nGroup - g - 1) * sizeof *grp);
+    m->nGroup--;
+    return MD_OK;
+}
+
+MD_API md_result md_protect_group(md_model *m, const char *name, int on)
+{
+    md_result r;
+    md_group *grp = md__group_or_fail(m, name, "md_protect_group", &r);
+    if (!grp) return r;
+    grp->protect = on ? 1 : 0;
+    return MD_OK;
+}
+
+MD_API md_result md_set_group_id(md_model *m, const char *name, int id)
+{
+    md_result r;
+    md_group *grp = md__group_or_fail(m, name, "md_set_group_id", &r);
+    int k;
+    if (!grp) return r;
+    for (k = 0; k < grp->n; k++) m->groupId[grp->ids[k]] = id;
+    return MD_OK;
+}
+
+/* bond or unbond inside g1 (g2 NULL) or between g1 and g2, via md_connect/md_break */
+static md_result md__group_bonds(md_model *m, const char *g1, const char *g2, double gap, int bond,
+                                 const char *fn)
+{
+    md_result r;
+    md_group *a = md__group_or_fail(m, g1, fn, &r), *b;
+    if (!a) return r;
+    b = g2 ? md__group_or_fail(m, g2, fn, &r) : a;
+    if (!b) return r;
+    if (bond) return md__bond_sets(m, a->n, a->ids, b->n, b->ids, gap, 1, fn);
+    return md__bond_sets(m, a->n, a->ids, b->n, b->ids, 0, 0, fn);
+}
+
+MD_API md_result md_connect_group(md_model *m, const char *g1, const char *g2, double gap)
+{
+    return md__group_bonds(m, g1, g2, gap, 1, "md_connect_group");
+}
+
+MD_API md_result md_break_group(md_model *m, const char *g1, const char *g2)
+{
+    return md__group_bonds(m, g1, g2, 0, 0, "md_break_group");
+}
+
+/* the complement of a group: every real element not in it (caller frees) */
+static int *md__complement(const md_model *m, const md_group *grp, int *n_out)
+{
+    int nE = m->aNum - 1, e, n = 0;
+    int *out = (int *)md__alloc((size_t)nE, sizeof(int));
+    if (!out) return NULL;
+    for (e = 0; e < nE; e++)
+        if (!md__in_sorted(grp->ids, grp->n, e)) out[n++] = e;
+    *n_out = n;
+    return out;
+}
+
+static md_result md__group_outer(md_model *m, const char *g, double gap, int bond, const char *fn)
+{
+    md_result r;
+    md_group *grp = md__group_or_fail(m, g, fn, &r);
+    int n = 0, *rest;
+    if (!grp) return r;
+    if (!isfinite(gap)) return md__fail(m, MD_ERR_ARG, "%s: gap must be finite", fn);
+    rest = md__complement(m, grp, &n);
+    if (!rest) return md__fail(m, MD_ERR_NOMEM, "%s: out of memory", fn);
+    r = md__bond_sets(m, grp->n, grp->ids, n, rest, bond ? gap : 0, bond, fn);
+    MD_FREE(rest);
+    return r;
+}
+
+MD_API md_result md_connect_group_outer(md_model *m, const char *g, double gap)
+{
+    return md__group_outer(m, g, gap, 1, "md_connect_group_outer");
+}
+
+MD_API md_result md_break_group_outer(md_model *m, const char *g)
+{
+    return md__group_outer(m, g, 0, 0, "md_break_group_outer");
+}
+
+MD_API md_result md_set_group_outer_bond_rate(md_model *m, const char *g, double rate)
+{
+    md_result r;
+    md_group *grp = md__group_or_fail(m, g, "md_set_group_outer_bond_rate", &r);
+    int i, s;
+    if (!grp) return r;
+    if (!(rate >= 0) || !isfinite(rate))
+        return md__fail(m, MD_ERR_ARG, "md_set_group_outer_bond_rate: rate must be >= 0 and finite, got %g", rate);
+    if ((r = md__ensure_rows(m)) != MD_OK || (r = md__ensure_bonds(m)) != MD_OK)
+        return md__fail(m, r, "md_set_group_outer_bond_rate: out of memory");
+    for (i = 0; i < m->mNum; i++) {
+        int in_i = md__in_sorted(grp->ids, grp->n, i);
+        for (s = 0; s < m->nCol; s++) {
+            size_t a = (size_t)i * m->nCol + s;
+            int j = m->nBall[a];
+            if (j != m->aNum - 1 && in_i != md__in_sorted(grp->ids, grp->n, j)) m->nBondRate[a] = (md_real)rate;
+        }
+    }
+    return MD_OK;
+}
+
+MD_API md_result md_remove_group_force(md_model *m, const char *g1, const char *g2)
+{
+    md_result r;
+    md_group *a = md__group_or_fail(m, g1, "md_remove_group_force", &r), *b;
+    md_force_cut *p, c;
+    if (!a) return r;
+    if (!(b = md__group_or_fail(m, g2, "md_remove_group_force", &r))) return r;
+    if (m->nForceCut >= 32)
+        return md__fail(m, MD_ERR_STATE, "md_remove_group_force: 32 pairs of groups already cut");
+    c.nA = a->n; c.nB = b->n;
+    c.a = (int *)md__alloc((size_t)a->n, sizeof(int));
+    c.b = (int *)md__alloc((size_t)b->n, sizeof(int));
+    p = (md_force_cut *)MD_REALLOC(m->forceCuts, (size_t)(m->nForceCut + 1) * sizeof *p);
+    if (p) m->forceCuts = p;
+    if (!c.a || !c.b || !p) {
+        MD_FREE(c.a); MD_FREE(c.b);
+        return md__fail(m, MD_ERR_NOMEM, "md_remove_group_force: out of memory");
+    }
+    /* first cut their bonds (a bond keeps a slot alive past the search), then
+       register the cut and rebuild: the pairs drop out of every row */
+    if ((r = md__bond_sets(m, a->n, a->ids, b->n, b->ids, 0, 0, "md_remove_group_force")) != MD_OK) {
+        MD_FREE(c.a); MD_FREE(c.b);
+        return r;
+    }
+    if (a->n) memcpy(c.a, a->ids, (size_t)a->n * sizeof(int));
+    if (b->n) memcpy(c.b, b->ids, (size_t)b->n * sizeof(int));
+    m->forceCuts[m->nForceCut++] = c;
+    if (m->nBall && (r = md__rebuild(m)) != MD_OK) {
+        m->nForceCut--;
+        MD_FREE(c.a); MD_FREE(c.b);
+        m->needRebuild = 1;
+        return md__fail(m, r, "md_remove_group_force: out of memory");
+    }
+    return MD_OK;
+}
+
+/* forced move of a group's elements by per-element displacements */
+/* axis index of 'X', 'Y', 'Z' (any case), or -1 */
+static int md__axis(char c)
+{
+    int bit = md__dir_bit(c);
+    return bit == 1 ? 0 : bit == 2 ? 1 : bit == 4 ? 2 : -1;
+}
+
+static md_result md__move_ids(md_model *m, int n, const int *ids, const md_real *d, const char *fn)
+{
+    md_result r = md_move_elements(m, n, ids, d, d + n, d + 2 * (size_t)n);
+    if (r != MD_OK) return md__fail(m, r, "%s: %s", fn, m->error);
+    return MD_OK;
+}
+
+MD_API md_result md_move_group(md_model *m, const char *g, double dx, double dy, double dz)
+{
+    md_result r;
+    md_group *grp = md__group_or_fail(m, g, "md_move_group", &r);
+    md_real *d;
+    int k, n;
+    if (!grp) return r;
+    if (!isfinite(dx) || !isfinite(dy) || !isfinite(dz))
+        return md__fail(m, MD_ERR_ARG, "md_move_group: non-finite move");
+    if (m->dims == 2 && dy != 0) return md__fail(m, MD_ERR_ARG, "md_move_group: 2D model, dy must be 0");
+    n = grp->n;
+    d = (md_real *)md__alloc(3 * (size_t)n, sizeof(md_real));
+    if (!d) return md__fail(m, MD_ERR_NOMEM, "md_move_group: out of memory");
+    for (k = 0; k < n; k++) { d[k] = (md_real)dx; d[n + k] = (md_real)dy; d[2 * n + k] = (md_real)dz; }
+    r = md__move_ids(m, n, grp->ids, d, "md_move_group");
+    MD_FREE(d);
+    return r;
+}
+
+MD_API md_result md_rotate_group(md_model *m, const char *g, const char *plane,
+                                 double angle_deg, const double center[3])
+{
+    md_result r;
+    md_group *grp = md__group_or_fail(m, g, "md_rotate_group", &r);
+    md_real *d, *P[3];
+    double c[3] = {0, 0, 0}, co, si;
+    int k, a, b, n;
+    if (!grp) return r;
+    if (!plane || strlen(plane) != 2 || !isfinite(angle_deg))
+        return md__fail(m, MD_ERR_ARG, "md_rotate_group: plane must be \"XY\", \"XZ\" or \"YZ\", angle finite");
+    a = md__axis(plane[0]);
+    b = md__axis(plane[1]);
+    if (a < 0 || b < 0 || a == b)
+        return md__fail(m, MD_ERR_ARG, "md_rotate_group: plane must be \"XY\", \"XZ\" or \"YZ\", got \"%s\"", plane);
+    if (m->dims == 2 && (a == 1 || b == 1))
+        return md__fail(m, MD_ERR_ARG, "md_rotate_group: a 2D model rotates in the XZ plane only");
+    n = grp->n;
+    P[0] = m->aX; P[1] = m->aY; P[2] = m->aZ;
+    if (center) { c[0] = center[0]; c[1] = center[1]; c[2] = center[2]; }
+    else if (n > 0) {
+        for (k = 0; k < n; k++) { c[0] += P[0][grp->ids[k]]; c[1] += P[1][grp->ids[k]]; c[2] += P[2][grp->ids[k]]; }
+        c[0] /= n; c[1] /= n; c[2] /= n;
+    }
+    d = (md_real *)md__calloc(3 * (size_t)n, sizeof(md_real));
+    if (!d) return md__fail(m, MD_ERR_NOMEM, "md_rotate_group: out of memory");
+    co = cos(angle_deg * MD__PI / 180.0); si = sin(angle_deg * MD__PI / 180.0);
+    for (k = 0; k < n; k++) {
+        int e = grp->ids[k];
+        double u = P[a][e] - c[a], v = P[b][e] - c[b];
+        d[(size_t)a * n + k] = (md_real)(c[a] + co * u - si * v - P[a][e]);
+        d[(size_t)b * n + k] = (md_real)(c[b] + si * u + co * v - P[b][e]);
+    }
+    r = md__move_ids(m, n, grp->ids, d, "md_rotate_group");
+    MD_FREE(d);
+    return r;
+}
+
+MD_API md_result md_group_force(const md_model *m, const char *g, double f[3])
+{
+    const md_group *grp = md_get_group(m, g);
+    md_real *F;
+    size_t A;
+    int k;
+    if (!m || !f) return MD_ERR_ARG;
+    f[0] = f[1] = f[2] = 0;
+    if (!grp) return MD_ERR_ARG;
+    A = (size_t)m->aNum;
+    F = (md_real *)md__alloc(3 * A, sizeof(md_real));
+    if (!F) return MD_ERR_NOMEM;
+    md_element_contact_force(m, F, F + A, F + 2 * A);
+    for (k = 0; k < grp->n; k++) { /* fixed order: same bits for any thread count */
+        f[0] += F[grp->ids[k]]; f[1] += F[A + grp->ids[k]]; f[2] += F[2 * A + grp->ids[k]];
+    }
+    MD_FREE(F);
+    return MD_OK;
+}
+
+MD_API md_result md_del_element(md_model *m, int n, const int *ids, int *old2new)
+{
+    unsigned char *del;
+    int *o2n, e, g, k, mNew = 0, aNew, w, aOld;
+    md_result r;
+    if (!m) return MD_ERR_ARG;
+    if ((r = md__check_set(m, n, ids, "md_del_element")) != MD_OK) return r;
+    aOld = m->aNum;
+    del = (unsigned char *)md__calloc((size_t)aOld, 1);
+    o2n = (int *)md__alloc((size_t)aOld, sizeof(int));
+    if (!del || !o2n) { MD_FREE(del); MD_FREE(o2n); return md__fail(m, MD_ERR_NOMEM, "md_del_element: out of memory"); }
+    for (e = 0; e < n; e++) del[ids[e]] = 1;
+    for (g = 0; g < m->nGroup; g++) {
+        const md_group *grp = &m->groups[g];
+        if (!grp->protect) continue;
+        for (k = 0; k < grp->n; k++)
+            if (del[grp->ids[k]]) {
+                MD_FREE(del); MD_FREE(o2n);
+                return md__fail(m, MD_ERR_STATE, "md_del_element: element %d is in protected group '%s'; "
+                                "nothing was deleted", grp->ids[k], grp->name);
+            }
+    }
+    /* kept actives first, then kept walls, each in their old order */
+    for (e = 0; e < m->mNum; e++) o2n[e] = del[e] ? -1 : mNew++;
+    for (e = m->mNum, w = mNew; e < aOld - 1; e++) o2n[e] = del[e] ? -1 : w++;
+    aNew = w + 1;
+    o2n[aOld - 1] = aNew - 1;
+    r = md__renumber(m, o2n, mNew, aNew);
+    if (r == MD_OK && old2new) memcpy(old2new, o2n, (size_t)aOld * sizeof(int));
+    MD_FREE(del); MD_FREE(o2n);
+    if (r != MD_OK) return md__fail(m, r, "md_del_element: out of memory");
+    md__set_dside(m);
+    return MD_OK;
+}
+
+MD_API md_result md_del_group_elements(md_model *m, int n_groups, const char *const *names, int *old2new)
+{
+    int g, n = 0, *ids;
+    md_result r;
+    if (!m || n_groups < 0 || (n_groups > 0 && !names))
+        return md__fail(m, MD_ERR_ARG, "md_del_group_elements: need n_groups >= 0 and names");
+    for (g = 0; g < n_groups; g++) {
+        md_group *grp = md__group_or_fail(m, names[g], "md_del_group_elements", &r);
+        if (!grp) return r;
+        n += grp->n;
+    }
+    ids = (int *)md__alloc((size_t)n, sizeof(int));
+    if (!ids) return md__fail(m, MD_ERR_NOMEM, "md_del_group_elements: out of memory");
+    for (g = 0, n = 0; g < n_groups; g++) {
+        const md_group *grp = md_get_group(m, names[g]);
+        memcpy(ids + n, grp->ids, (size_t)grp->n * sizeof(int));
+        n += grp->n;
+    }
+    r = md_del_element(m, n, ids, old2new);
+    MD_FREE(ids);
+    return r;
+}
+
+MD_API md_result md_minus_group(md_model *m, const char *g1, const char *g2, double ratio, int *old2new)
+{
+    md_result r;
+    md_group *a = md__group_or_fail(m, g1, "md_minus_group", &r), *b;
+    int *del, nd = 0, k, l;
+    if (!a) return r;
+    if (!(b = md__group_or_fail(m, g2, "md_minus_group", &r))) return r;
+    if (!(ratio >= 0) || !isfinite(ratio))
+        return md__fail(m, MD_ERR_ARG, "md_minus_group: ratio must be >= 0 and finite, got %g", ratio);
+    del = (int *)md__alloc((size_t)a->n, sizeof(int));
+    if (!del) return md__fail(m, MD_ERR_NOMEM, "md_minus_group: out of memory");
+    /* all pairs: cutting is done a few times while building, not per step */
+    for (k = 0; k < a->n; k++) {
+        int i = a->ids[k];
+        if (md__in_sorted(b->ids, b->n, i)) continue;
+        for (l = 0; l < b->n; l++) {
+            int j = b->ids[l];
+            double dx = m->aX[j] - m->aX[i], dy = m->aY[j] - m->aY[i], dz = m->aZ[j] - m->aZ[i];
+            double rr = m->aR[i] + ratio * m->aR[j];
+            if (dx * dx + dy * dy + dz * dz < rr * rr) { del[nd++] = i; break; }
+        }
+    }
+    r = md_del_element(m, nd, del, old2new);
+    if (r != MD_OK) r = md__fail(m, r, "md_minus_group: %s", m->error);
+    MD_FREE(del);
+    return r;
+}
+
+MD_API md_result md_group2obj(const md_model *m, const char *g, md_obj *out)
+{
+    const md_group *grp = md_get_group(m, g);
+    md_real *block;
+    int k, n;
+    if (!m || !out) return MD_ERR_ARG;
+    memset(out, 0, sizeof *out);
+    if (!grp) return MD_ERR_ARG;
+    n = grp->n;
+    block = (md_real *)md__alloc(4 * (size_t)n, sizeof(md_real));
+    out->groupId = (int *)md__alloc((size_t)n, sizeof(int));
+    if (!block || !out->groupId) { MD_FREE(block); MD_FREE(out->groupId); out->groupId = NULL; return MD_ERR_NOMEM; }
+    out->n = n;
+    out->x = block; out->y = block + n; out->z = block + 2 * (size_t)n; out->r = block + 3 * (size_t)n;
+    for (k = 0; k < n; k++) {
+        int e = grp->ids[k];
+        out->x[k] = m->aX[e]; out->y[k] = m->aY[e]; out->z[k] = m->aZ[e]; out->r[k] = m->aR[e];
+        out->groupId[k] = m->groupId[e];
+    }
+    return MD_OK;
+}
+
+MD_API void md_obj_free(md_obj *obj)
+{
+    if (!obj) return;
+    MD_FREE(obj->x); /* x heads the one block of x, y, z, r */
+    MD_FREE(obj->groupId);
+    memset(obj, 0, sizeof *obj);
+}
+
+MD_API md_result md_set_group_mat(md_model *m, const char *g, int mat_id)
+{
+    md_result r;
+    md_group *grp = md__group_or_fail(m, g, "md_set_group_mat", &r);
+    if (!grp) return r;
+    if (mat_id < 0 || mat_id >= m->nMat)
+        return md__fail(m, MD_ERR_ARG, "md_set_group_mat: material %d does not exist (%d materials)", mat_id, m->nMat);
+    grp->mat = mat_id;
+    return MD_OK;
+}
+
+/* element values of material mat for element e, scaled by radius (as
+   md_add_elements); actives also get mass, damping and gravity */
+static void md__apply_mat(md_model *m, int e, int mat_id)
+{
+    const md_material *mat = &m->Mats[mat_id];
+    double s = m->aR[e] / (0.5 * mat->d);
+    m->aKN[e] = (md_real)(mat->kn * s);
+    m->aKS[e] = (md_real)(mat->ks * s);
+    m->aBF[e] = (md_real)(mat->fb * s * s * s);
+    m->aFS0[e] = (md_real)(mat->fs0 * s * s);
+    m->aMUp[e] = (md_real)mat->mup;
+    m->aMatId[e] = mat_id;
+    if (e < m->mNum) {
+        double mass = mat->mass * s * s * s, kn = m->aKN[e], ks = m->aKS[e];
+        m->mM[e] = (md_real)mass;
+        m->mVis[e] = (md_real)(m->damping_rate * 2.0 * sqrt(mass * sqrt(kn * kn + ks * ks)));
+        m->mGX[e] = m->mGY[e] = 0;
+        m->mGZ[e] = (md_real)(-mass * m->gravity);
+    }
+}
+
+MD_API md_result md_group_mat2model(md_model *m)
+{
+    int g, k;
+    if (!m) return MD_ERR_ARG;
+    for (g = 0; g < m->nGroup; g++) {
+        const md_group *grp = &m->groups[g];
+        if (grp->mat < 0) continue;
+        if (grp->mat >= m->nMat)
+            return md__fail(m, MD_ERR_STATE, "md_group_mat2model: group '%s' has material %d of %d", grp->name,
+                            grp->mat, m->nMat);
+    }
+    for (g = 0; g < m->nGroup; g++) {
+        const md_group *grp = &m->groups[g];
+        if (grp->mat < 0) continue;
+        for (k = 0; k < grp->n; k++) md__apply_mat(m, grp->ids[k], grp->mat);
+    }
+    md__update_virtual(m);
+    return MD_OK;
+}
+
+/* ==========================================================================
+   16. Box builder and the MatDEM workflow
+   ========================================================================== */
+static const char *const md__boundary_names[6] = {"lefB", "rigB", "froB", "bacB", "botB", "topB"};
+static const char *const md__platen_names[6] = {"lefPlaten", "rigPlaten", "froPlaten",
+                                                "bacPlaten", "botPlaten", "topPlaten"};
+
+/* splitmix64: small, fast, and the same sequence on every platform */
+static uint64_t md__rng_next(uint64_t *s)
+{
+    uint64_t z = (*s += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+}
+/* uniform in [0, 1) */
+static double md__rng_uniform(uint64_t *s) { return (double)(md__rng_next(s) >> 11) * (1.0 / 9007199254740992.0); }
+
+MD_API md_box_desc md_default_box(double W, double L, double H, double ballR, int mat)
+{
+    md_box_desc d;
+    memset(&d, 0, sizeof d);
+    d.W = W; d.L = L; d.H = H;
+    d.ballR = ballR;
+    d.distriRate = 0.2;
+    d.seed = 1;
+    d.type = MD_BOX_TOP_PLATEN;
+    d.mat = mat;
+    d.wall_spacing = 0.8;
+    d.boundary_expand = 2.0;
+    d.packing = L > 0 ? 0.6 : 0.8; /* random dense spheres; disks in a plane */
+    return d;
+}
+
+/* a growing element list for the builder */
+typedef struct md__pts { int n, cap; md_real *x, *y, *z, *r; int *gid; } md__pts;
+
+static int md__pts_add(md__pts *p, double x, double y, double z, double r, int gid)
+{
+    if (p->n == p->cap) {
+        int cap = p->cap ? 2 * p->cap : 256;
+        md_real *a[4];
+        int k, ok = 1, *g;
+        md_real **f[4];
+        f[0] = &p->x; f[1] = &p->y; f[2] = &p->z; f[3] = &p->r;
+        for (k = 0; k < 4; k++) {
+            a[k] = (md_real *)MD_REALLOC(*f[k], (size_t)cap * sizeof(md_real));
+            if (a[k]) *f[k] = a[k]; else ok = 0;
+        }
+        g = (int *)MD_REALLOC(p->gid, (size_t)cap * sizeof(int));
+        if (g) p->gid = g; else ok = 0;
+        if (!ok) return 0;
+        p->cap = cap;
+    }
+    p->x[p->n] = (md_real)x; p->y[p->n] = (md_real)y; p->z[p->n] = (md_real)z;
+    p->r[p->n] = (md_real)r; p->gid[p->n] = gid;
+    p->n++;
+    return 1;
+}
+
+static void md__pts_free(md__pts *p)
+{
+    MD_FREE(p->x); MD_FREE(p->y); MD_FREE(p->z); MD_FREE(p->r); MD_FREE(p->gid);
+    memset(p, 0, sizeof *p);
+}
+
+/* a plane of elements of radius R at spacing sp over [u0, u1] x [v0, v1] of
+   axes (a, b), at coordinate c along the third axis; n_u x n_v points evenly
+   spread so the ends are reached */
+static int md__pts_plane(md__pts *p, int a, int b, double c, double u0, double u1, double v0,
+                         double v1, double sp, double R, int gid, int flat_v)
+{
+    int nu = (int)floor((u1 - u0) / sp + 1e-9) + 1, nv = flat_v ? 1 : (int)floor((v1 - v0) / sp + 1e-9) + 1;
+    int i, j, k;
+    for (j = 0; j < nv; j++)
+        for (i = 0; i < nu; i++) {
+            double q[3];
+            k = 3 - a - b;
+            q[a] = nu > 1 ? u0 + (u1 - u0) * i / (nu - 1) : 0.5 * (u0 + u1);
+            q[b] = flat_v ? 0 : nv > 1 ? v0 + (v1 - v0) * j / (nv - 1) : 0.5 * (v0 + v1);
+            q[k] = c;
+            if (!md__pts_add(p, q[0], q[1], q[2], R, gid)) return 0;
+        }
+    return 1;
+}
+
+/* which platens and boundaries a box type has */
+static void md__box_parts(const md_box_desc *d, int dims, int platen[6], int bound[6])
+{
+    int k;
+    for (k = 0; k < 6; k++) { platen[k] = 0; bound[k] = 1; }
+    if (d->type == MD_BOX_BOT_PLATEN) platen[MD_BOT] = 1;
+    if (d->type == MD_BOX_TOP_PLATEN) platen[MD_TOP] = 1;
+    if (d->type == MD_BOX_TRIAXIAL) for (k = 0; k < 6; k++) platen[k] = 1;
+    if (d->type == MD_BOX_SLOPE) bound[MD_TOP] = 0;
+    if (dims == 2) platen[MD_FRO] = platen[MD_BAC] = bound[MD_FRO] = bound[MD_BAC] = 0;
+}
+
+/* The loose sample: radii drawn log-uniformly in [R/(1+dr), R(1+dr)] (so
+   max/min diameter = (1+dr)^2) until their volume (area in 2D) reaches
+   packing x the sample region; placed bottom-up on a face-centred lattice
+   (cubic grid points with even index sum) whose nearest distance exceeds the
+   largest diameter, each shifted at random by less than its free room: no
+   overlap, so nothing explodes at the first step. Returns the lattice top. */
+static int md__box_sample(md__pts *p, const md_box_desc *d, int dims, const double lo[3], const double hi[3],
+                          double *top)
+{
+    uint64_t rng = d->seed;
+    double R = d->ballR, Rmax = R * (1 + d->distriRate), lnr = log(1 + d->distriRate);
+    double h = sqrt(2.0) * Rmax * 1.01, room = 1.01 * Rmax, target, sum = 0;
+    double ext[3];
+    int nx, ny, k, i, j, l, N = 0, placed = 0;
+    for (k = 0; k < 3; k++) ext[k] = hi[k] - lo[k] - 2 * room;
+    target = d->packing * (hi[0] - lo[0]) * (dims == 3 ? hi[1] - lo[1] : 1.0) * (hi[2] - lo[2]);
+    { /* count first, on a copy of the generator, then draw the same radii */
+        uint64_t c = rng;
+        while (sum < target) {
+            double r = R * exp(lnr * (2 * md__rng_uniform(&c) - 1));
+            md__rng_uniform(&c); md__rng_uniform(&c); md__rng_uniform(&c);
+            sum += dims == 3 ? 4.0 / 3.0 * MD__PI * r * r * r : MD__PI * r * r;
+            N++;
+        }
+    }
+    nx = ext[0] >= 0 ? (int)floor(ext[0] / h) + 1 : 1;
+    ny = dims == 3 && ext[1] >= 0 ? (int)floor(ext[1] / h) + 1 : 1;
+    for (l = 0; placed < N; l++)
+        for (j = 0; j < ny && placed < N; j++)
+            for (i = 0; i < nx && placed < N; i++) {
+                double r, q[3], free_;
+                if ((i + j + l) % 2) continue;
+                r = R * exp(lnr * (2 * md__rng_uniform(&rng) - 1));
+                free_ = (room - r) / sqrt((double)dims) * 0.999;
+                q[0] = lo[0] + room + i * h + free_ * (2 * md__rng_uniform(&rng) - 1);
+                q[1] = dims == 3 ? lo[1] + room + j * h + free_ * (2 * md__rng_uniform(&rng) - 1) : 0;
+                if (dims == 2) md__rng_uniform(&rng);
+                q[2] = lo[2] + room + l * h + free_ * (2 * md__rng_uniform(&rng) - 1);
+                if (!md__pts_add(p, q[0], q[1], q[2], r, MD_GID_SAMPLE)) return 0;
+                placed++;
+            }
+    *top = lo[2] + 2 * room + (l - 1) * h;
+    return 1;
+}
+
+/* the group of every element with group id gid, under name */
+static md_result md__group_from_gid(md_model *m, const char *name, int gid)
+{
+    int e, n = 0, *ids = (int *)md__alloc((size_t)m->aNum, sizeof(int));
+    md_result r;
+    if (!ids) return MD_ERR_NOMEM;
+    for (e = 0; e < m->aNum - 1; e++)
+        if (m->groupId[e] == gid) ids[n++] = e;
+    r = md_add_group(m, name, n, ids);
+    MD_FREE(ids);
+    return r;
+}
+
+MD_API md_result md_box_build(md_model *m, const md_box_desc *desc, md_box *box)
+{
+    md_box_desc d;
+    md__pts sample, plat, wall;
+    int platen[6], bound[6], dims, k, ok = 1;
+    double R, dd, lo[3], hi[3], top, lattice_top, e, sp, Ly;
+    md_result r = MD_OK;
+    md_obj o;
+    if (!m || !desc || !box) return md__fail(m, MD_ERR_ARG, "md_box_build: NULL argument");
+    d = *desc;
+    dims = d.L > 0 ? 3 : 2;
+    if (!(d.W > 0) || !(d.H > 0) || !(d.L >= 0) || !(d.ballR > 0) || !(d.distriRate >= 0) ||
+        !isfinite(d.W + d.L + d.H + d.ballR + d.distriRate))
+        return md__fail(m, MD_ERR_ARG, "md_box_build: need W, H, ballR > 0, L >= 0, distriRate >= 0");
+    if ((1 + d.distriRate) * (1 + d.distriRate) > 5)
+        return md__fail(m, MD_ERR_ARG, "md_box_build: distriRate %g gives a diameter ratio (1+dr)^2 > 5; "
+                        "use clumps for big bodies", d.distriRate);
+    if (!(d.wall_spacing > 0 && d.wall_spacing <= 1) || !(d.boundary_expand >= 0) || !(d.packing > 0 && d.packing < 1))
+        return md__fail(m, MD_ERR_ARG, "md_box_build: need 0 < wall_spacing <= 1, boundary_expand >= 0, "
+                        "0 < packing < 1");
+    if (d.type < MD_BOX_NONE || d.type > MD_BOX_TRIAXIAL) return md__fail(m, MD_ERR_ARG, "md_box_build: unknown box type");
+    if (d.mat < 0 || d.mat >= m->nMat)
+        return md__fail(m, MD_ERR_ARG, "md_box_build: material %d does not exist (%d materials)", d.mat, m->nMat);
+    if (m->aNum != 1 || m->nGroup != 0) return md__fail(m, MD_ERR_STATE, "md_box_build: the model must be empty");
+    if (m->dims != dims)
+        return md__fail(m, MD_ERR_STATE, "md_box_build: L = %g makes a %dD box, the model is %dD", d.L, dims, m->dims);
+    if (d.W < 4 * d.ballR || d.H < 4 * d.ballR || (dims == 3 && d.L < 4 * d.ballR))
+        return md__fail(m, MD_ERR_ARG, "md_box_build: the box must be at least two diameters wide each way");
+    md__box_parts(&d, dims, platen, bound);
+    R = d.ballR; dd = 2 * R;
+    memset(&sample, 0, sizeof sample); memset(&plat, 0, sizeof plat); memset(&wall, 0, sizeof wall);
+    /* sample region: the box less one element layer per platen */
+    lo[0] = platen[MD_LEF] ? dd : 0; hi[0] = d.W - (platen[MD_RIG] ? dd : 0);
+    lo[1] = platen[MD_FRO] ? dd : 0; hi[1] = dims == 3 ? d.L - (platen[MD_BAC] ? dd : 0) : 0;
+    lo[2] = platen[MD_BOT] ? dd : 0; hi[2] = d.H - (platen[MD_TOP] ? dd : 0);
+    ok = md__box_sample(&sample, &d, dims, lo, hi, &lattice_top);
+    /* the loose model may stand above H: the box is made tall enough */
+    top = lattice_top + (platen[MD_TOP] ? dd : 0);
+    if (top < d.H) top = d.H;
+    Ly = dims == 3 ? d.L : 0;
+    /* platens: touching elements of radius R on the inside of each face */
+    for (k = 0; k < 6 && ok; k++) {
+        double z0 = platen[MD_BOT] ? dd : 0, z1 = top - (platen[MD_TOP] ? dd : 0);
+        if (!platen[k]) continue;
+        if (k == MD_BOT || k == MD_TOP)
+            ok = md__pts_plane(&plat, 0, 1, k == MD_BOT ? R : top - R, R, d.W - R, R, Ly - R, dd, R, k + 1, dims == 2);
+        else if (k == MD_LEF || k == MD_RIG)
+            ok = md__pts_plane(&plat, 2, 1, k == MD_LEF ? R : d.W - R, z0 + R, z1 - R, R, Ly - R, dd, R, k + 1, dims == 2);
+        else
+            ok = md__pts_plane(&plat, 0, 2, k == MD_FRO ? R : Ly - R, dd + R, d.W - dd - R, z0 + R, z1 - R, dd, R, k + 1, 0);
+    }
+    /* boundaries: walls one radius outside each face, reaching e past the corners */
+    e = d.boundary_expand * dd;
+    sp = d.wall_spacing * dd;
+    for (k = 0; k < 6 && ok; k++) {
+        if (!bound[k]) continue;
+        if (k == MD_LEF || k == MD_RIG)
+            ok = md__pts_plane(&wall, 2, 1, k == MD_LEF ? -R : d.W + R, -e, top + e, -e, Ly + e, sp, R, -(k + 1), dims == 2);
+        else if (k == MD_FRO || k == MD_BAC)
+            ok = md__pts_plane(&wall, 0, 2, k == MD_FRO ? -R : Ly + R, -e, d.W + e, -e, top + e, sp, R, -(k + 1), 0);
+        else
+            ok = md__pts_plane(&wall, 0, 1, k == MD_BOT ? -R : top + R, -e, d.W + e, -e, Ly + e, sp, R, -(k + 1), dims == 2);
+    }
+    if (!ok) r = MD_ERR_NOMEM;
+    /* add: sample, platens (actives), boundaries (walls) */
+    if (r == MD_OK) {
+        o.n = sample.n; o.x = sample.x; o.y = sample.y; o.z = sample.z; o.r = sample.r; o.groupId = sample.gid;
+        r = md_add_elements(m, &o, d.mat, MD_MODEL, NULL);
+    }
+    if (r == MD_OK && plat.n) {
+        o.n = plat.n; o.x = plat.x; o.y = plat.y; o.z = plat.z; o.r = plat.r; o.groupId = plat.gid;
+        r = md_add_elements(m, &o, d.mat, MD_MODEL, NULL);
+    }
+    if (r == MD_OK) {
+        o.n = wall.n; o.x = wall.x; o.y = wall.y; o.z = wall.z; o.r = wall.r; o.groupId = wall.gid;
+        r = md_add_elements(m, &o, d.mat, MD_WALL, NULL);
+    }
+    md__pts_free(&sample); md__pts_free(&plat); md__pts_free(&wall);
+    /* groups in MatDEM's order, boundaries protected; platens slide only normally */
+    for (k = 0; k < 6 && r == MD_OK; k++)
+        if ((r = md__group_from_gid(m, md__boundary_names[k], -(k + 1))) == MD_OK)
+            r = md_protect_group(m, md__boundary_names[k], 1);
+    for (k = 0; k < 6 && r == MD_OK; k++) {
+        const md_group *g;
+        const char *fix = k < 2 ? "YZ" : k < 4 ? "XZ" : "XY";
+        if ((r = md__group_from_gid(m, md__platen_names[k], k + 1)) != MD_OK) break;
+        g = md_get_group(m, md__platen_names[k]);
+        r = md_add_fix_id(m, fix[0], g->n, g->ids);
+        if (r == MD_OK && !(dims == 2 && fix[1] == 'Y')) r = md_add_fix_id(m, fix[1], g->n, g->ids);
+    }
+    if (r == MD_OK) r = md__group_from_gid(m, "sample", MD_GID_SAMPLE);
+    if (r == MD_OK) r = md_set_standard_dt(m);
+    if (r != MD_OK) /* only memory can fail here: the model holds part of a box */
+        return md__fail(m, r, "md_box_build: out of memory while building (free the model)");
+    memset(box, 0, sizeof *box);
+    box->desc = d;
+    box->dims = dims;
+    box->thickness = dims == 3 ? d.L : dd;
+    box->top = top;
+    box->gravity = m->gravity;
+    {
+        const md_group *g = md_get_group(m, "sample");
+        for (k = 0; k < g->n; k++) box->sample_weight += m->mM[g->ids[k]] * m->gravity;
+    }
+    return MD_OK;
+}
+
+MD_API double md_box_face_area(const md_box *box, int face)
+{
+    double W, L, H;
+    if (!box || face < 0 || face > 5) return 0;
+    W = box->desc.W; L = box->dims == 3 ? box->desc.L : box->thickness; H = box->desc.H;
+    return face < 2 ? L * H : face < 4 ? W * H : W * L;
+}
+
+/* body forces = gravity + platen stresses; the platen force is shared
+   equally by its elements and points into the sample for compression */
+static void md__box_loads(md_model *m, const md_box *box)
+{
+    static const double inward[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+    int i, k, l;
+    for (i = 0; i < m->mNum; i++) {
+        m->mGX[i] = m->mGY[i] = 0;
+        m->mGZ[i] = (md_real)(-m->mM[i] * box->gravity);
+    }
+    for (k = 0; k < 6; k++) {
+        const md_group *g = md_get_group(m, md__platen_names[k]);
+        double f;
+        if (!g || !g->n || box->platen_stress[k] == 0) continue;
+        f = -box->platen_stress[k] * md_box_face_area(box, k) / g->n;
+        for (l = 0; l < g->n; l++) {
+            int e = g->ids[l];
+            if (e >= m->mNum) continue;
+            m->mGX[e] += (md_real)(f * inward[k][0]);
+            m->mGY[e] += (md_real)(f * inward[k][1]);
+            m->mGZ[e] += (md_real)(f * inward[k][2]);
+        }
+    }
+    m->gravity = box->gravity;
+}
+
+MD_API md_result md_box_set_platen_stress(md_model *m, md_box *box, int platen, double stress)
+{
+    const md_group *g;
+    if (!m || !box || platen < 0 || platen > 5 || !isfinite(stress))
+        return md__fail(m, MD_ERR_ARG, "md_box_set_platen_stress: need a box, platen 0..5 and a finite stress");
+    g = md_get_group(m, md__platen_names[platen]);
+    if (stress != 0 && (!g || g->n == 0))
+        return md__fail(m, MD_ERR_STATE, "md_box_set_platen_stress: the box has no %s", md__platen_names[platen]);
+    box->platen_stress[platen] = stress;
+    md__box_loads(m, box);
+    return MD_OK;
+}
+
+MD_API md_result md_box_set_gravity(md_model *m, md_box *box, double g)
+{
+    if (!m || !box || !isfinite(g)) return md__fail(m, MD_ERR_ARG, "md_box_set_gravity: need a box and a finite g");
+    box->gravity = g;
+    md__box_loads(m, box);
+    return MD_OK;
+}
+
+MD_API md_sediment_desc md_default_sediment(const md_box *box)
+{
+    md_sediment_desc s;
+    double g = box ? box->gravity : 9.8, d = box ? 2 * box->desc.ballR : 0.01;
+    memset(&s, 0, sizeof s);
+    s.random_speed = 0.5 * sqrt(g * d); /* stirs the lattice, well below impact speeds */
+    s.random_rate = -1;                 /* -1: as long as a free fall from the top (computed) */
+    s.settle_rate = 2;
+    s.g_boost = 1;
+    s.damping_rate = 0.2;
+    return s;
+}
+
+MD_API md_result md_box_gravity_sediment(md_model *m, md_box *box, const md_sediment_desc *sd)
+{
+    md_sediment_desc s;
+    uint64_t rng;
+    double zmin = 0, zmax = 0, x;
+    int i;
+    md_result r;
+    if (!m || !box) return md__fail(m, MD_ERR_ARG, "md_box_gravity_sediment: NULL argument");
+    s = sd ? *sd : md_default_sediment(box);
+    if (!(s.random_speed >= 0) || !(s.settle_rate >= 0) || !(s.g_boost >= 1) || !(s.damping_rate >= 0) ||
+        !(s.random_rate >= 0 || s.random_rate == -1))
+        return md__fail(m, MD_ERR_ARG, "md_box_gravity_sediment: need speeds and rates >= 0 (random_rate -1: "
+                        "automatic) and g_boost >= 1");
+    if (m->mNum == 0) return md__fail(m, MD_ERR_STATE, "md_box_gravity_sediment: no active elements");
+    if (!(m->dT > 0) && (r = md_set_standard_dt(m)) != MD_OK) return r;
+    x = s.random_rate;
+    if (x < 0) { /* fall time from the top over the simulated time of one standard balance */
+        double tfall = sqrt(2 * box->top / (box->gravity > 0 ? box->gravity : 9.8));
+        x = 1.5 * tfall / (md_standard_balance_steps(m, 1) * m->dT);
+    }
+    /* random motion: undamped (absolute damping would stop the fall), random
+       velocities, gravity optionally boosted with height */
+    md_set_damping(m, 0);
+    rng = box->desc.seed ^ 0x5EDull;
+    for (i = 0; i < m->mNum; i++) {
+        double v[3], n2 = 0;
+        int k;
+        for (k = 0; k < 3; k++) { v[k] = 2 * md__rng_uniform(&rng) - 1; n2 += v[k] * v[k]; }
+        n2 = n2 > 0 ? s.random_speed / sqrt(n2) : 0;
+        if (!(m->mFix[i] & 1)) m->mVX[i] = (md_real)(v[0] * n2);
+        if (!(m->mFix[i] & 2)) m->mVY[i] = (md_real)(v[1] * n2);
+        if (!(m->mFix[i] & 4)) m->mVZ[i] = (md_real)(v[2] * n2);
+        if (i == 0 || m->aZ[i] < zmin) zmin = m->aZ[i];
+        if (i == 0 || m->aZ[i] > zmax) zmax = m->aZ[i];
+    }
+    md__box_loads(m, box);
+    if (s.g_boost > 1 && zmax > zmin)
+        for (i = 0; i < m->mNum; i++) m->mGZ[i] *= (md_real)(1 + (s.g_boost - 1) * (m->aZ[i] - zmin) / (zmax - zmin));
+    if ((r = md_balance_standard(m, x)) != MD_OK) return r;
+    /* settling: plain gravity, damped */
+    md__box_loads(m, box);
+    md_set_damping(m, s.damping_rate);
+    return md_balance_standard(m, s.settle_rate);
+}
+
+MD_API md_result md_box_compact(md_model *m, md_box *box, double rate, double x)
+{
+    md_result r;
+    if (!m || !box || !(rate >= 0) || !(x >= 0))
+        return md__fail(m, MD_ERR_ARG, "md_box_compact: need a box, rate >= 0 and x >= 0");
+    r = md_box_set_platen_stress(m, box, MD_TOP, -rate * box->sample_weight / md_box_face_area(box, MD_TOP));
+    if (r != MD_OK) return r;
+    return md_balance_standard(m, x);
+}
+
+MD_API md_result md_box_reduce_gravity(md_model *m, md_box *box, int times)
+{
+    md_result r;
+    int k;
+    if (!m || !box || times < 0) return md__fail(m, MD_ERR_ARG, "md_box_reduce_gravity: need a box and times >= 0");
+    for (k = 0; k < times; k++) {
+        if ((r = md_box_set_gravity(m, box, box->gravity / 10)) != MD_OK) return r;
+        if ((r = md_step(m, 200)) != MD_OK) return r;
+    }
+    return md_balance_standard(m, 1);
+}
+
+/* balanceBondedModel(0): bonds unbreakable (and friction off) while the
+   stored elastic energy of the new stiffness is damped out */
+static md_result md__balance_bonded(md_model *m, double x, int friction, const char *fn)
+{
+    size_t A;
+    md_real *keep;
+    double dt;
+    int e;
+    md_result r;
+    if (!m || !(x >= 0)) return md__fail(m, MD_ERR_ARG, "%s: x must be >= 0", fn);
+    if (m->mNum == 0) return md__fail(m, MD_ERR_STATE, "%s: no active elements", fn);
+    dt = md_standard_dt(m);
+    if (!(dt > 0)) return md__fail(m, MD_ERR_STATE, "%s: no active element with mass and stiffness", fn);
+    A = (size_t)m->aNum;
+    keep = (md_real *)md__alloc(3 * A, sizeof(md_real));
+    if (!keep) return md__fail(m, MD_ERR_NOMEM, "%s: out of memory", fn);
+    if ((r = md_connect_all(m, 0.0)) != MD_OK) { MD_FREE(keep); return r; }
+    if (!(m->dT > 0) || m->dT > dt) m->dT = dt; /* the new stiffness may need a shorter step */
+    for (e = 0; e < (int)A; e++) {
+        keep[e] = m->aBF[e]; keep[A + e] = m->aFS0[e]; keep[2 * A + e] = m->aMUp[e];
+        if (m->aKN[e] > 0) { m->aBF[e] = (md_real)1e30; m->aFS0[e] = (md_real)1e30; }
+        if (!friction) m->aMUp[e] = 0;
+    }
+    r = md_balance_standard(m, x);
+    for (e = 0; e < (int)A; e++) { m->aBF[e] = keep[e]; m->aFS0[e] = keep[A + e]; m->aMUp[e] = keep[2 * A + e]; }
+    MD_FREE(keep);
+    return r;
+}
+
+MD_API md_result md_balance_bonded_model(md_model *m, double x)
+{
+    return md__balance_bonded(m, x, 1, "md_balance_bonded_model");
+}
+
+MD_API md_result md_balance_bonded_model0(md_model *m, double x)
+{
+    return md__balance_bonded(m, x, 0, "md_balance_bonded_model0");
+}
+
+MD_API md_load_desc md_default_load(md_load_mode mode, double expected_strength)
+{
+    md_load_desc d;
+    memset(&d, 0, sizeof d);
+    d.mode = mode;
+    d.stress_step = expected_strength > 0 ? expected_strength / 40 : 1e5;
+    d.balance_rate = 0.5;
+    d.max_stages = 200;
+    d.drop_ratio = 0.9;
+    d.bond_gap = 0;
+    d.damping_rate = 0.05;
+    return d;
+}
+
+/* mean of one coordinate over an id list */
+static double md__mean_coord(const md_real *P, const int *ids, int n)
+{
+    double s = 0;
+    int k;
+    for (k = 0; k < n; k++) s += P[ids[k]];
+    return n ? s / n : 0;
+}
+
+/* least-squares slope of y over x for the points with lo <= |s| <= hi */
+static double md__slope(const double *x, const double *y, const double *s, int n, double lo, double hi)
+{
+    double sx = 0, sy = 0, sxx = 0, sxy = 0, c = 0, den;
+    int k;
+    for (k = 0; k < n; k++) {
+        if (fabs(s[k]) < lo || fabs(s[k]) > hi) continue;
+        sx += x[k]; sy += y[k]; sxx += x[k] * x[k]; sxy += x[k] * y[k]; c++;
+    }
+    den = c * sxx - sx * sx;
+    return c >= 2 && den != 0 ? (c * sxy - sx * sy) / den : 0;
+}
+
+MD_API md_result md_box_load_test(md_model *m, md_box *box, const md_load_desc *d, md_load_result *out)
+{
+    const md_group *smp, *plat, *bot;
+    int *set[6], nset[6] = {0, 0, 0, 0, 0, 0}, k, e, stage, peak_stage = 0, dims, N;
+    double zlo = 0, zhi = 0, xlo = 0, xhi = 0, ylo = 0, yhi = 0, dd, h0, w0[2], sign, peak = 0, A;
+    double *eps = NULL, *sig = NULL, *lat = NULL;
+    md_load_result res;
+    md_result r = MD_OK;
+    if (!m || !box || !d || !out) return md__fail(m, MD_ERR_ARG, "md_box_load_test: NULL argument");
+    smp = md_get_group(m, "sample"); plat = md_get_group(m, "topPlaten"); bot = md_get_group(m, "botB");
+    if (!smp || !plat || !bot || smp->n < 8 || plat->n == 0 || bot->n == 0)
+        return md__fail(m, MD_ERR_STATE, "md_box_load_test: needs a box of type topPlaten with a sample");
+    if (!(d->stress_step > 0) || !(d->balance_rate > 0) || d->max_stages < 1 || !(d->drop_ratio > 0 && d->drop_ratio < 1) ||
+        !(d->damping_rate >= 0) || (d->mode != MD_LOAD_COMPRESSION && d->mode != MD_LOAD_TENSION))
+        return md__fail(m, MD_ERR_ARG, "md_box_load_test: need stress_step, balance_rate > 0, max_stages >= 1, "
+                        "0 < drop_ratio < 1");
+    memset(&res, 0, sizeof res);
+    dims = box->dims;
+    dd = 2 * box->desc.ballR;
+    sign = d->mode == MD_LOAD_COMPRESSION ? -1 : 1;
+    A = md_box_face_area(box, MD_TOP);
+    N = smp->n;
+    for (k = 0; k < 6; k++) set[k] = (int *)md__alloc((size_t)N, sizeof(int));
+    eps = (double *)md__alloc((size_t)d->max_stages, sizeof(double));
+    sig = (double *)md__alloc((size_t)d->max_stages, sizeof(double));
+    lat = (double *)md__alloc((size_t)d->max_stages, sizeof(double));
+    for (k = 0, e = 1; k < 6; k++) e &= set[k] != NULL;
+    if (!e || !eps || !sig || !lat) { r = md__fail(m, MD_ERR_NOMEM, "md_box_load_test: out of memory"); goto done; }
+    /* side boundaries off (MatDEM: tiny stiffness, no friction): unconfined */
+    for (k = 0; k < 4; k++) {
+        const md_group *g = md_get_group(m, md__boundary_names[k]);
+        for (e = 0; g && e < g->n; e++) {
+            m->aKN[g->ids[e]] = m->aKS[g->ids[e]] = (md_real)1e-100;
+            m->aMUp[g->ids[e]] = 0;
+        }
+    }
+    md_set_damping(m, d->damping_rate);
+    box->platen_stress[MD_TOP] = 0;
+    if ((r = md_box_set_gravity(m, box, 0)) != MD_OK) goto done;
+    if (d->mode == MD_LOAD_TENSION &&
+        ((r = md_connect_group(m, "sample", "botB", d->bond_gap)) != MD_OK ||
+         (r = md_connect_group(m, "sample", "topPlaten", d->bond_gap)) != MD_OK))
+        goto done;
+    if ((r = md_balance_standard(m, d->balance_rate)) != MD_OK) goto done;
+    /* the sample's end and side layers, one diameter thick */
+    for (k = 0; k < N; k++) {
+        e = smp->ids[k];
+        if (k == 0 || m->aZ[e] < zlo) zlo = m->aZ[e];
+        if (k == 0 || m->aZ[e] > zhi) zhi = m->aZ[e];
+        if (k == 0 || m->aX[e] < xlo) xlo = m->aX[e];
+        if (k == 0 || m->aX[e] > xhi) xhi = m->aX[e];
+        if (k == 0 || m->aY[e] < ylo) ylo = m->aY[e];
+        if (k == 0 || m->aY[e] > yhi) yhi = m->aY[e];
+    }
+    for (k = 0; k < N; k++) {
+        e = smp->ids[k];
+        if (m->aZ[e] < zlo + dd) set[0][nset[0]++] = e;
+        if (m->aZ[e] > zhi - dd) set[1][nset[1]++] = e;
+        if (m->aX[e] < xlo + dd) set[2][nset[2]++] = e;
+        if (m->aX[e] > xhi - dd) set[3][nset[3]++] = e;
+        if (dims == 3 && m->aY[e] < ylo + dd) set[4][nset[4]++] = e;
+        if (dims == 3 && m->aY[e] > yhi - dd) set[5][nset[5]++] = e;
+    }
+    h0 = md__mean_coord(m->aZ, set[1], nset[1]) - md__mean_coord(m->aZ, set[0], nset[0]);
+    w0[0] = md__mean_coord(m->aX, set[3], nset[3]) - md__mean_coord(m->aX, set[2], nset[2]);
+    w0[1] = md__mean_coord(m->aY, set[5], nset[5]) - md__mean_coord(m->aY, set[4], nset[4]);
+    for (stage = 0; stage < d->max_stages; stage++) {
+        double f[3], h, w, s, lx;
+        if ((r = md_box_set_platen_stress(m, box, MD_TOP, sign * (stage + 1) * d->stress_step)) != MD_OK) break;
+        if ((r = md_balance_standard(m, d->balance_rate)) != MD_OK) break;
+        if ((r = md_group_force(m, "botB", f)) != MD_OK) { r = md__fail(m, r, "md_box_load_test: out of memory"); break; }
+        s = f[2] / A; /* sample pushes botB down in compression: negative */
+        h = md__mean_coord(m->aZ, set[1], nset[1]) - md__mean_coord(m->aZ, set[0], nset[0]);
+        w = md__mean_coord(m->aX, set[3], nset[3]) - md__mean_coord(m->aX, set[2], nset[2]);
+        lx = (w - w0[0]) / w0[0];
+        if (dims == 3) {
+            w = md__mean_coord(m->aY, set[5], nset[5]) - md__mean_coord(m->aY, set[4], nset[4]);
+            lx = 0.5 * (lx + (w - w0[1]) / w0[1]);
+        }
+        eps[stage] = (h - h0) / h0; sig[stage] = s; lat[stage] = lx;
+        if (d->strain && stage < d->curve_cap) { d->strain[stage] = eps[stage]; res.n_curve = stage + 1; }
+        if (d->stress && stage < d->curve_cap) d->stress[stage] = s;
+        if (d->lateral && stage < d->curve_cap) d->lateral[stage] = lx;
+        res.stages = stage + 1;
+        if (fabs(s) > peak) { peak = fabs(s); peak_stage = stage; res.peak_strain = fabs(eps[stage]); }
+        else if (fabs(s) < d->drop_ratio * peak) break;
+    }
+    if (r == MD_OK) {
+        int n = peak_stage + 1;
+        res.peak = peak;
+        res.E = md__slope(eps, sig, sig, n, 0.1 * peak, 0.5 * peak);
+        res.nu = -md__slope(eps, lat, sig, n, 0.1 * peak, 0.5 * peak);
+        *out = res;
+    }
+done:
+    for (k = 0; k < 6; k++) MD_FREE(set[k]);
+    MD_FREE(eps); MD_FREE(sig); MD_FREE(lat);
+    return r;
+}
+
+MD_API md_block_test_desc md_default_block_test(const md_material *rock, double ballR, md_load_mode mode)
+{
+    md_block_test_desc t;
+    memset(&t, 0, sizeof t);
+    if (rock) t.rock = *rock;
+    t.W = 0.1; t.L = 0.1; t.H = 0.2; /* MatDEM's standard block */
+    t.ballR = ballR;
+    t.seed = 1;
+    t.distriRate = 0.2;
+    t.soft_rate = 1e-3;
+    t.load = md_default_load(mode, rock ? (mode == MD_LOAD_COMPRESSION ? rock->Cu : rock->Tu) : 0);
+    return t;
+}
+
+MD_API md_result md_block_test(const md_block_test_desc *t, md_load_result *out, md_log_fn log, void *log_user)
+{
+    md_model m;
+    md_model_desc md = md_default_model_desc();
+    md_material rock, soft;
+    md_box_desc bd;
+    md_box box;
+    int mat_soft, mat_rock, k;
+    md_result r;
+    if (!t || !out || !(t->ballR > 0) || !(t->soft_rate > 0 && t->soft_rate <= 1)) return MD_ERR_ARG;
+    rock = t->rock;
+    rock.d = 2 * t->ballR;
+    if ((r = md_material_compute(&rock)) != MD_OK) return r;
+    soft = rock; /* deposit soft: long time steps; the rock comes in later */
+    snprintf(soft.name, sizeof soft.name, "deposit");
+    soft.E = rock.E * t->soft_rate;
+    if ((r = md_material_compute(&soft)) != MD_OK) return r;
+    md.track_energy = 0;
+    md.log = log; md.log_user = log_user;
+    if ((r = md_model_init(&m, &md)) != MD_OK) return r;
+    r = md_add_material(&m, &soft, &mat_soft);
+    if (r == MD_OK) r = md_add_material(&m, &rock, &mat_rock);
+    bd = md_default_box(t->W, t->L, t->H, t->ballR, mat_soft);
+    bd.seed = t->seed;
+    bd.distriRate = t->distriRate;
+    if (r == MD_OK) r = md_box_build(&m, &bd, &box);
+    /* MatDEM's order: deposit, compact, unload, reduce gravity, assign the
+       rock to every group, bond and balance, then load */
+    if (r == MD_OK) r = md_box_gravity_sediment(&m, &box, NULL);
+    if (r == MD_OK) r = md_box_compact(&m, &box, 2.0, 1.0);
+    if (r == MD_OK) r = md_box_set_platen_stress(&m, &box, MD_TOP, 0);
+    if (r == MD_OK) r = md_box_reduce_gravity(&m, &box, 3);
+    for (k = 0; k < m.nGroup && r == MD_OK; k++) r = md_set_group_mat(&m, m.groups[k].name, mat_rock);
+    if (r == MD_OK) r = md_group_mat2model(&m);
+    if (r == MD_OK) r = md_set_standard_dt(&m);
+    if (r == MD_OK) r = md_set_damping(&m, t->load.damping_rate);
+    if (r == MD_OK) r = md_balance_bonded_model(&m, 1.0);
+    if (r == MD_OK) r = md_box_load_test(&m, &box, &t->load, out);
+    md_model_free(&m);
+    return r;
 }
 
 #endif /* MATDEM_IMPLEMENTATION_DONE */
