@@ -3090,7 +3090,7 @@ MD_API md_result md_box_build(md_model *m, const md_box_desc *desc, md_box *box)
     md_box_desc d;
     md__pts sample, plat, wall;
     int platen[6], bound[6], dims, k, ok = 1;
-    double R, dd, lo[3], hi[3], top, lattice_top, e, sp, Ly;
+    double R, dd, lo[3], hi[3], top, lattice_top = 0, e, sp, Ly;
     md_result r = MD_OK;
     md_obj o;
     if (!m || !desc || !box) return md__fail(m, MD_ERR_ARG, "md_box_build: NULL argument");
@@ -3276,8 +3276,9 @@ MD_API md_result md_box_gravity_sediment(md_model *m, md_box *box, const md_sedi
     if (m->mNum == 0) return md__fail(m, MD_ERR_STATE, "md_box_gravity_sediment: no active elements");
     if (!(m->dT > 0) && (r = md_set_standard_dt(m)) != MD_OK) return r;
     x = s.random_rate;
-    if (x < 0) { /* fall time from the top over the simulated time of one standard balance */
-        double tfall = sqrt(2 * box->top / (box->gravity > 0 ? box->gravity : 9.8));
+    if (x < 0) { /* fall time from the top (mean boosted g) over the time of one standard balance */
+        double g = (box->gravity > 0 ? box->gravity : 9.8) * 0.5 * (1 + s.g_boost);
+        double tfall = sqrt(2 * box->top / g);
         x = 1.5 * tfall / (md_standard_balance_steps(m, 1) * m->dT);
     }
     /* random motion: undamped (absolute damping would stop the fall), random
