@@ -602,7 +602,8 @@ MD_API md_result md_box_set_gravity(md_model *m, md_box *box, double g);
    balance; g stays reduced */
 MD_API md_result md_box_reduce_gravity(md_model *m, md_box *box, int times);
 
-/* MatDEM d.balanceBondedModel: bond every touching pair (Xn <= 0), balance x
+/* MatDEM d.balanceBondedModel: bond every touching pair (Xn <= 1e-9 mean
+   radius, so exact lattice contacts count despite rounding), balance x
    standard with the bonds unbreakable, then give the bonds their strength
    back; a freshly assigned stiffer material relaxes without exploding. dT is
    lowered to the standard dT if larger. balanceBondedModel0: the same with
@@ -614,7 +615,8 @@ MD_API md_result md_balance_bonded_model0(md_model *m, double x);
    the side boundaries are switched off (tiny stiffness, no friction, as
    MatDEM does), gravity is set to 0, and the top platen stress grows by
    stress_step per stage, each balanced, until the force on botB falls
-   below drop_ratio of its peak. Tension first bonds the sample to botB and the
+   below drop_ratio of its peak. The botB force after an unloaded balance
+   (4 x balance_rate) is the zero line the stresses are read from. Tension first bonds the sample to botB and the
    top platen. Strains are read from the sample's own end and side layers
    (one diameter thick), so contact compliance at the platens stays out. */
 typedef enum md_load_mode { MD_LOAD_COMPRESSION, MD_LOAD_TENSION } md_load_mode;
@@ -639,7 +641,7 @@ typedef struct md_load_result {
     int stages;           /* stages run */
     int n_curve;          /* curve points written */
 } md_load_result;
-/* defaults: stress_step = expected_strength / 40 */
+/* defaults: stress_step = expected_strength / 25 (about 20 stages to the peak of a random packing) */
 MD_API md_load_desc md_default_load(md_load_mode mode, double expected_strength);
 MD_API md_result md_box_load_test(md_model *m, md_box *box, const md_load_desc *d,
                                   md_load_result *out);
@@ -3344,7 +3346,8 @@ static md_result md__balance_bonded(md_model *m, double x, int friction, const c
     A = (size_t)m->aNum;
     keep = (md_real *)md__alloc(3 * A, sizeof(md_real));
     if (!keep) return md__fail(m, MD_ERR_NOMEM, "%s: out of memory", fn);
-    if ((r = md_connect_all(m, 0.0)) != MD_OK) { MD_FREE(keep); return r; }
+    /* touching = gap <= 1e-9 mean radius: exact lattice contacts survive rounding */
+    if ((r = md_connect_all(m, 1e-9 * m->dSide / m->dSide_rate)) != MD_OK) { MD_FREE(keep); return r; }
     if (!(m->dT > 0) || m->dT > dt) m->dT = dt; /* the new stiffness may need a shorter step */
     for (e = 0; e < (int)A; e++) {
         keep[e] = m->aBF[e]; keep[A + e] = m->aFS0[e]; keep[2 * A + e] = m->aMUp[e];
@@ -3372,7 +3375,7 @@ MD_API md_load_desc md_default_load(md_load_mode mode, double expected_strength)
     md_load_desc d;
     memset(&d, 0, sizeof d);
     d.mode = mode;
-    d.stress_step = expected_strength > 0 ? expected_strength / 40 : 1e5;
+    d.stress_step = expected_strength > 0 ? expected_strength / 25 : 1e5;
     d.balance_rate = 0.5;
     d.max_stages = 200;
     d.drop_ratio = 0.9;
@@ -3408,7 +3411,7 @@ MD_API md_result md_box_load_test(md_model *m, md_box *box, const md_load_desc *
     const md_group *smp, *plat, *bot;
     int *set[6], nset[6] = {0, 0, 0, 0, 0, 0}, k, e, stage, peak_stage = 0, dims, N;
     double zlo = 0, zhi = 0, xlo = 0, xhi = 0, ylo = 0, yhi = 0, dd, h0, w0[2], sign, peak = 0, A;
-    double *eps = NULL, *sig = NULL, *lat = NULL;
+    double *eps = NULL, *sig = NULL, *lat = NULL, f0[3];
     md_load_result res;
     md_result r = MD_OK;
     if (!m || !box || !d || !out) return md__fail(m, MD_ERR_ARG, "md_box_load_test: NULL argument");
@@ -3431,13 +3434,19 @@ MD_API md_result md_box_load_test(md_model *m, md_box *box, const md_load_desc *
     lat = (double *)md__alloc((size_t)d->max_stages, sizeof(double));
     for (k = 0, e = 1; k < 6; k++) e &= set[k] != NULL;
     if (!e || !eps || !sig || !lat) { r = md__fail(m, MD_ERR_NOMEM, "md_box_load_test: out of memory"); goto done; }
-    /* side boundaries off (MatDEM: tiny stiffness, no friction): unconfined */
+    /* side boundaries off (MatDEM: tiny stiffness, no friction): unconfined.
+       Their bonds go and their shear history too: the incremental shear law
+       would otherwise keep the force they held before. */
     for (k = 0; k < 4; k++) {
         const md_group *g = md_get_group(m, md__boundary_names[k]);
         for (e = 0; g && e < g->n; e++) {
             m->aKN[g->ids[e]] = m->aKS[g->ids[e]] = (md_real)1e-100;
             m->aMUp[g->ids[e]] = 0;
         }
+        if (g && (r = md_break_group(m, "sample", md__boundary_names[k])) != MD_OK) goto done;
+        if (g && m->nFsX)
+            for (e = 0; e < m->mNum * m->nCol; e++)
+                if (md__in_sorted(g->ids, g->n, m->nBall[e])) m->nFsX[e] = m->nFsY[e] = m->nFsZ[e] = 0;
     }
     md_set_damping(m, d->damping_rate);
     box->platen_stress[MD_TOP] = 0;
@@ -3446,7 +3455,9 @@ MD_API md_result md_box_load_test(md_model *m, md_box *box, const md_load_desc *
         ((r = md_connect_group(m, "sample", "botB", d->bond_gap)) != MD_OK ||
          (r = md_connect_group(m, "sample", "topPlaten", d->bond_gap)) != MD_OK))
         goto done;
-    if ((r = md_balance_standard(m, d->balance_rate)) != MD_OK) goto done;
+    /* settle unconfined and unloaded; the botB force left is the zero line */
+    if ((r = md_balance_standard(m, 4 * d->balance_rate)) != MD_OK) goto done;
+    if ((r = md_group_force(m, "botB", f0)) != MD_OK) { r = md__fail(m, r, "md_box_load_test: out of memory"); goto done; }
     /* the sample's end and side layers, one diameter thick */
     for (k = 0; k < N; k++) {
         e = smp->ids[k];
@@ -3474,7 +3485,7 @@ MD_API md_result md_box_load_test(md_model *m, md_box *box, const md_load_desc *
         if ((r = md_box_set_platen_stress(m, box, MD_TOP, sign * (stage + 1) * d->stress_step)) != MD_OK) break;
         if ((r = md_balance_standard(m, d->balance_rate)) != MD_OK) break;
         if ((r = md_group_force(m, "botB", f)) != MD_OK) { r = md__fail(m, r, "md_box_load_test: out of memory"); break; }
-        s = f[2] / A; /* sample pushes botB down in compression: negative */
+        s = (f[2] - f0[2]) / A; /* sample pushes botB down in compression: negative */
         h = md__mean_coord(m->aZ, set[1], nset[1]) - md__mean_coord(m->aZ, set[0], nset[0]);
         w = md__mean_coord(m->aX, set[3], nset[3]) - md__mean_coord(m->aX, set[2], nset[2]);
         lx = (w - w0[0]) / w0[0];
@@ -3487,8 +3498,8 @@ MD_API md_result md_box_load_test(md_model *m, md_box *box, const md_load_desc *
         if (d->stress && stage < d->curve_cap) d->stress[stage] = s;
         if (d->lateral && stage < d->curve_cap) d->lateral[stage] = lx;
         res.stages = stage + 1;
-        if (fabs(s) > peak) { peak = fabs(s); peak_stage = stage; res.peak_strain = fabs(eps[stage]); }
-        else if (fabs(s) < d->drop_ratio * peak) break;
+        if (sign * s > peak) { peak = sign * s; peak_stage = stage; res.peak_strain = fabs(eps[stage]); }
+        else if (peak > 0 && sign * s < d->drop_ratio * peak) break;
     }
     if (r == MD_OK) {
         int n = peak_stage + 1;
@@ -3512,7 +3523,7 @@ MD_API md_block_test_desc md_default_block_test(const md_material *rock, double 
     t.ballR = ballR;
     t.seed = 1;
     t.distriRate = 0.2;
-    t.soft_rate = 1e-3;
+    t.soft_rate = 1e-4; /* soft enough for long steps, stiff enough to keep overlaps < 1 % */
     t.load = md_default_load(mode, rock ? (mode == MD_LOAD_COMPRESSION ? rock->Cu : rock->Tu) : 0);
     return t;
 }
@@ -3545,10 +3556,24 @@ MD_API md_result md_block_test(const md_block_test_desc *t, md_load_result *out,
     if (r == MD_OK) r = md_box_build(&m, &bd, &box);
     /* MatDEM's order: deposit, compact, unload, reduce gravity, assign the
        rock to every group, bond and balance, then load */
-    if (r == MD_OK) r = md_box_gravity_sediment(&m, &box, NULL);
+    if (r == MD_OK) {
+        md_sediment_desc sd = md_default_sediment(&box);
+        sd.g_boost = 3;
+        r = md_box_gravity_sediment(&m, &box, &sd);
+    }
     if (r == MD_OK) r = md_box_compact(&m, &box, 2.0, 1.0);
     if (r == MD_OK) r = md_box_set_platen_stress(&m, &box, MD_TOP, 0);
-    if (r == MD_OK) r = md_box_reduce_gravity(&m, &box, 3);
+    /* Reduce gravity with friction off: friction locks the compaction stress
+       into the packing, and every Pa of it left in the soft overlaps becomes
+       1/soft_rate Pa in the rock (a 5 kPa weight stress would be 50 MPa). */
+    if (r == MD_OK) {
+        md_real *mu = (md_real *)md__alloc((size_t)m.aNum, sizeof(md_real));
+        if (!mu) r = MD_ERR_NOMEM;
+        for (k = 0; mu && k < m.aNum; k++) { mu[k] = m.aMUp[k]; m.aMUp[k] = 0; }
+        if (r == MD_OK) r = md_box_reduce_gravity(&m, &box, 3);
+        for (k = 0; mu && k < m.aNum; k++) m.aMUp[k] = mu[k];
+        MD_FREE(mu);
+    }
     for (k = 0; k < m.nGroup && r == MD_OK; k++) r = md_set_group_mat(&m, m.groups[k].name, mat_rock);
     if (r == MD_OK) r = md_group_mat2model(&m);
     if (r == MD_OK) r = md_set_standard_dt(&m);
