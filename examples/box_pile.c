@@ -108,7 +108,6 @@ int main(int argc, char **argv)
     TRY(md_add_elements(&m, &o, mat_pile, MD_MODEL, &first));
     for (k = 0; k < n; k++) ids[k] = first + k;
     TRY(md_add_group(&m, "pile", n, ids));
-    printf("pile toe at z %.5f\n", 0.5 * zcut);
     TRY(md_set_group_id(&m, "pile", 20));
     /* 4. a rigid pile of walls, tilted by 15 degrees */
     n = column(0.25 * W, 0.4 * zcut, zcut + 0.05, R, 2, px, py, pz, pr);
@@ -150,7 +149,7 @@ int main(int argc, char **argv)
     {
         double dz = 0.002 * R; /* per cycle; 20 steps each: well below the soil's wave speed */
         int64_t c0 = m.nCrack;
-        for (step = 0; step < 400; step++) {
+        for (step = 0; step < 1000; step++) { /* lift 2 R in all */
             double fh[3];
             TRY(md_move_group(&m, "pileHead", 0, 0, dz));
             TRY(md_step(&m, 20));
@@ -161,13 +160,11 @@ int main(int argc, char **argv)
             fprintf(f, "%lld,%.6g,%.6g,%lld\n", (long long)m.step, lift, -fh[2], (long long)(m.nCrack - c0));
         }
         fclose(f);
-        {   /* how far the pile toe and the soil moved */
-            const md_group *pg = md_get_group(&m, "pile"), *sg = md_get_group(&m, "sample");
-            double zt = 1e9, dzs = 0;
-            int kt = 0;
-            for (k = 0; k < pg->n; k++) if (m.aZ[pg->ids[k]] < zt) { zt = m.aZ[pg->ids[k]]; kt = pg->ids[k]; }
-            for (k = 0; k < sg->n; k++) dzs += m.mVZ[sg->ids[k]];
-            printf("toe z %.5f (id %d), soil mean vz %.3g, head n %d\n", zt, kt, dzs / sg->n, md_get_group(&m, "pileHead")->n);
+        {   /* how far the pile toe rose: pulled out (toe follows the head) or stretched */
+            const md_group *pg = md_get_group(&m, "pile");
+            double zt = 1e9;
+            for (k = 0; k < pg->n; k++) if (m.aZ[pg->ids[k]] < zt) zt = m.aZ[pg->ids[k]];
+            printf("pile toe rose %.4g m (head %.4g m)\n", zt - 0.5 * zcut, lift);
         }
         printf("pulled %.3g m: peak pull force %.4g N per %.3g m thickness, %lld new cracks, %.1f s total\n", lift,
                peak, box.thickness, (long long)(m.nCrack - c0), wall_seconds() - t0);

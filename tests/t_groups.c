@@ -492,6 +492,36 @@ static void test_fcc_111(void)
     md_model_free(&m);
 }
 
+/* VALIDATION.md: the random bonded packing under uniaxial compression and
+   direct tension gives E, Cu (and nu, Tu) of the right order with MatDEM's
+   default rates. A small block (0.05 x 0.05 x 0.1 m, ballR 5 mm, ~250
+   elements) keeps the test short; its ratios are printed, and asserted only
+   as "right order" (within a factor 3): a packing this small has 5 elements
+   across, so its ratios move by tens of percent with the seed. */
+static void test_random_block(void)
+{
+    md_material rock;
+    md_block_test_desc t;
+    md_load_result c, ten;
+    md_result r;
+    TEST("random bonded block (small): uniaxial compression and direct tension");
+    md_material_init(&rock, "rock", 20e9, 0.2, 5e6, 50e6, 0.8, 2600, 0.01);
+    t = md_default_block_test(&rock, 0.005, MD_LOAD_COMPRESSION);
+    t.W = t.L = 0.05; t.H = 0.1;
+    r = md_block_test(&t, &c, NULL, NULL);
+    CHECK(r == MD_OK, "compression: %s", md_result_string(r));
+    t.load = md_default_load(MD_LOAD_TENSION, rock.Tu);
+    r = md_block_test(&t, &ten, NULL, NULL);
+    CHECK(r == MD_OK, "tension: %s", md_result_string(r));
+    printf("    measured/target: E %.3f  nu %.3f  Cu %.3f  Tu %.3f  (E in tension %.3f; %d and %d stages)\n",
+           c.E / rock.E, c.nu / rock.nu, c.peak / rock.Cu, ten.peak / rock.Tu, ten.E / rock.E, c.stages, ten.stages);
+    CHECK(c.E / rock.E > 1.0 / 3 && c.E / rock.E < 3, "E of the right order");
+    CHECK(c.peak / rock.Cu > 1.0 / 3 && c.peak / rock.Cu < 3, "Cu of the right order");
+    CHECK(ten.peak / rock.Tu > 1.0 / 3 && ten.peak / rock.Tu < 3, "Tu of the right order");
+    CHECK(c.nu > 0 && c.nu < 0.5, "nu between 0 and 0.5: %g", c.nu);
+    CHECK(c.stages > 5 && ten.stages > 5, "the peak took several stages");
+}
+
 static void run_groups_tests(void)
 {
     test_group_table();
@@ -503,4 +533,5 @@ static void run_groups_tests(void)
     test_box_builder();
     test_box_deposit_2d();
     test_fcc_111();
+    test_random_block();
 }
