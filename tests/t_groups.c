@@ -197,6 +197,8 @@ static void test_group_minus_obj_mat(void)
     CHECK(m.mNum == 5 && md_get_group(&m, "A")->n == 2 && md_get_group(&m, "A")->ids[1] == 1,
           "only A's 1 overlaps: A = {0, 1(old 2)}");
     CHECK(md_group2obj(&m, "B", &o) == MD_OK && o.n == 3, "group2Obj");
+    md_obj_free(&o);
+    CHECK(o.n == 0 && o.x == NULL, "md_obj_free empties the object");
     md_set_group_id(&m, "B", 10);
     md_group2obj(&m, "B", &o);
     tc_model(&m2, 0, 0, 3);
@@ -214,6 +216,26 @@ static void test_group_minus_obj_mat(void)
     CHECK(m.aKN[k] == (md_real)m.Mats[mat].kn && m.aMatId[k] == mat && m.aMatId[0] == 0,
           "B gets the hard stiffness, A keeps its own");
     CHECK_REL(m.mM[k], m.Mats[mat].mass, 1e-15, "mass from the material");
+    md_model_free(&m);
+}
+
+/* balanceBondedModel(0): every touching pair bonded, strengths and friction
+   back exactly as they were afterwards */
+static void test_balance_bonded(void)
+{
+    md_model m;
+    md_real bf = 0, mu = 0;
+    int k, ok = 1;
+    TEST("balanceBondedModel / balanceBondedModel0: bonds all touching pairs, restores strengths");
+    tg_row(&m);
+    bf = m.aBF[0]; mu = m.aMUp[0];
+    CHECK(md_balance_bonded_model0(&m, 0.2) == MD_OK, "balance0: %s", m.error);
+    /* touching: 5 pairs along the row, 6 balls on their walls */
+    CHECK(md_bond_count(&m) == 11, "11 bonds, got %lld", (long long)md_bond_count(&m));
+    for (k = 0; k < m.aNum - 1; k++) ok &= m.aBF[k] == bf && m.aMUp[k] == mu;
+    CHECK(ok, "breaking force and friction restored bit for bit");
+    CHECK(md_balance_bonded_model(&m, 0.2) == MD_OK && md_bond_count(&m) == 11 && m.aFS0[3] == m.Mats[0].fs0,
+          "balance with friction: same bonds, Fs0 restored");
     md_model_free(&m);
 }
 
@@ -344,7 +366,61 @@ static void test_box_deposit_2d(void)
         /* still ringing down at ~1e-4 m/s: 0.15 % off after 4 balances, 1 % allowed */
         CHECK_REL(-(f[2] + fl[2] + fr[2]), load, 1e-2, "walls carry the weight and the platen load (rest)");
     }
+    /* gravity reduction: g / 10 per round, body forces follow, the platen load stays */
+    CHECK(md_box_reduce_gravity(&m, &box, 2) == MD_OK, "reduce gravity: %s", m.error);
+    k = md_get_group(&m, "sample")->ids[0];
+    CHECK_REL(box.gravity, 9.8 / 100, 1e-12, "g / 100 after two rounds");
+    CHECK_REL(m.mGZ[k], -m.mM[k] * 9.8 / 100, 1e-12, "sample body force = m g / 100");
+    k = p->ids[0];
+    CHECK_REL(m.mGZ[k], -m.mM[k] * 9.8 / 100 + box.platen_stress[MD_TOP] * md_box_face_area(&box, MD_TOP) / p->n,
+              1e-12, "platen body force = its weight + its share of the platen stress");
     md_model_free(&m);
+}
+
+/* the workflow is deterministic: build + deposit + compact + bond + balance
+   gives the same bits with 1 and 2 threads (each row writes only its own
+   outputs; the workflow code is serial) */
+static void tg_workflow(md_model *m)
+{
+    md_model_desc d = md_default_model_desc();
+    md_material soil;
+    md_box_desc bd;
+    md_box box;
+    int mat;
+    d.dims = 2;
+    md_material_init(&soil, "soil", 1e6, 0.2, 1e4, 1e5, 0.6, 2000, 0.008);
+    md_model_init(m, &d);
+    md_add_material(m, &soil, &mat);
+    bd = md_default_box(0.08, 0, 0.06, 0.004, mat);
+    md_box_build(m, &bd, &box);
+    md_box_gravity_sediment(m, &box, NULL);
+    md_box_compact(m, &box, 2.0, 0.5);
+    md_balance_bonded_model(m, 0.5);
+}
+
+static void test_workflow_threads(void)
+{
+    md_model a, b;
+    int same;
+    TEST("workflow: same bits with 1 and 2 threads");
+#ifdef _OPENMP
+    {
+        int t0 = omp_get_max_threads();
+        omp_set_num_threads(1);
+        tg_workflow(&a);
+        omp_set_num_threads(2);
+        tg_workflow(&b);
+        omp_set_num_threads(t0);
+    }
+#else
+    tg_workflow(&a);
+    tg_workflow(&b);
+#endif
+    same = a.aNum == b.aNum && memcmp(a.aX, b.aX, (size_t)a.aNum * sizeof(md_real)) == 0 &&
+           memcmp(a.aZ, b.aZ, (size_t)a.aNum * sizeof(md_real)) == 0 &&
+           memcmp(a.mVZ, b.mVZ, (size_t)a.mNum * sizeof(md_real)) == 0 && md_bond_count(&a) == md_bond_count(&b);
+    CHECK(same, "positions, velocities and bonds identical");
+    md_model_free(&a); md_model_free(&b);
 }
 
 /* VALIDATION.md: a close-packed FCC bonded block, built with the MODEL.md 7
@@ -524,14 +600,26 @@ static void test_random_block(void)
 
 static void run_groups_tests(void)
 {
+#ifdef _OPENMP
+    /* these models have a few hundred elements: on a loaded machine the
+       per-step OpenMP barriers cost more than the rows (x20 measured), so
+       they run on one thread; test_workflow_threads compares 1 and 2 */
+    int threads = omp_get_max_threads();
+    omp_set_num_threads(1);
+#endif
     test_group_table();
     test_group_bonds();
     test_group_force_cut();
     test_group_moves();
     test_group_delete();
     test_group_minus_obj_mat();
+    test_balance_bonded();
     test_box_builder();
     test_box_deposit_2d();
+    test_workflow_threads();
     test_fcc_111();
     test_random_block();
+#ifdef _OPENMP
+    omp_set_num_threads(threads);
+#endif
 }
