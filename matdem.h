@@ -434,6 +434,19 @@ MD_API md_result md_element_stress(const md_model *m, md_real *out);
 /* ==========================================================================
    15. Groups and group operations (MatDEM d.GROUP; seed 2.3, table 2.4-1)
    ========================================================================== */
+/* The group table lives in the model (m->groups): names -> ascending id
+   lists, a protect flag and a material each. Every renumbering (adding
+   actives, md_define_wall_element / model_element, md_del_element) goes
+   through md__renumber, which renumbers the table in place: ids taken from
+   md_get_group() before such a call are stale, the group is not.
+   Choices where MatDEM is silent:
+     - md_add_group does not touch groupId (use md_set_group_id); the box
+       builder sets MatDEM's ids (boundaries -1..-6, platens 1..6, sample 10).
+     - removeGroupForce is a neighbour-search rule, not a kernel branch: the
+       cut pairs never enter nBall, so the contact kernel is unchanged and the
+       cost per step is zero; the rule is checked only at rebuilds.
+     - deleting elements keeps their (now smaller) groups; md_del_group
+       forgets a name. */
 /* MatDEM's group id convention for m->groupId (every element has one) */
 enum {
     MD_GID_NONE = 0,                        /* ungrouped */
@@ -529,6 +542,21 @@ MD_API md_result md_group_mat2model(md_model *m);
 /* ==========================================================================
    16. Box builder and the MatDEM workflow (obj_Box, MODEL.md 8)
    ========================================================================== */
+/* The MatDEM workflow in C:
+       md_box_desc bd = md_default_box(W, L, H, ballR, soft_mat);
+       md_box box;  md_box_build(&m, &bd, &box);
+       md_box_gravity_sediment(&m, &box, NULL);          // deposit
+       md_box_compact(&m, &box, 2.0, 1.0);               // 2 x sample weight
+       md_box_reduce_gravity(&m, &box, 3);               // g / 1000
+       md_set_group_mat(&m, "sample", rock);  md_group_mat2model(&m);
+       md_set_standard_dt(&m);  md_balance_bonded_model(&m, 1.0);
+       md_box_load_test(&m, &box, &load, &result);       // or your own loading
+   Choices where MatDEM is silent:
+     - radii are log-uniform in [R/(1+dr), R(1+dr)]; the loose model is a
+       face-centred lattice with no overlaps (so nothing explodes at the start)
+       and stands taller than H when the packing needs it (box->top).
+     - 2D stresses act on a face of depth box->thickness = 2 ballR.
+     - platen elements touch (spacing d) and are not bonded to each other. */
 typedef enum md_box_type {
     MD_BOX_NONE = 0,       /* boundaries only */
     MD_BOX_BOT_PLATEN,     /* bottom platen */
