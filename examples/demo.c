@@ -263,6 +263,48 @@ static void pile_3d(void)
     md_model_free(&m);
 }
 
+/* Scene 4: MatDEM's uniaxial compression test of a bonded rock block, small
+   (0.05 x 0.05 x 0.1 m, ballR 5 mm, ~250 elements): deposition, compaction,
+   the rock assigned, balanceBondedModel, stress steps on the top platen
+   until the force drops below 0.9 of its peak. Prints E, nu and Cu against
+   the material's targets and plots the stress-strain curve. */
+static void uniaxial_3d(void)
+{
+    enum { CAP = 256 };
+    static double strain[CAP], stress[CAP], lateral[CAP], mpa[CAP], milli[CAP];
+    const double *ys[1];
+    const char *names[1] = {"axial stress"};
+    md_material rock;
+    md_block_test_desc t;
+    md_load_result res;
+    md_image img;
+    md_result r;
+    int k;
+    md_material_init(&rock, "granite", 20e9, 0.2, 5e6, 50e6, 0.8, 2600, 0.01);
+    t = md_default_block_test(&rock, 0.005, MD_LOAD_COMPRESSION);
+    t.W = t.L = 0.05; t.H = 0.1;
+    t.load.strain = strain; t.load.stress = stress; t.load.lateral = lateral; t.load.curve_cap = CAP;
+    r = md_block_test(&t, &res, NULL, NULL);
+    if (r != MD_OK) { printf("uniaxial test failed: %s\n", md_result_string(r)); return; }
+    printf("  uniaxial (small block) E %.3g GPa (%.2f of target), nu %.3f (%.2f), Cu %.3g MPa (%.2f), %d stages\n",
+           res.E / 1e9, res.E / rock.E, res.nu, res.nu / rock.nu, res.peak / 1e6, res.peak / rock.Cu, res.stages);
+    for (k = 0; k < res.n_curve; k++) { milli[k] = -1e3 * strain[k]; mpa[k] = -stress[k] / 1e6; }
+    ys[0] = mpa;
+    memset(&img, 0, sizeof img);
+    r = md_plot_curves(&img, 800, 500, "uniaxial compression, small bonded block", "axial strain [1e-3]",
+                       "axial stress [MPa] (compression +)", res.n_curve, milli, 1, ys, names);
+    if (r == MD_OK) die(NULL, md_image_write_png(&img, OUT "uniaxial_stress_strain.png"), "png");
+    md_image_free(&img);
+    {
+        FILE *f = fopen(OUT "uniaxial_stress_strain.csv", "w");
+        if (f) {
+            fprintf(f, "axial_strain,axial_stress_Pa,lateral_strain\n");
+            for (k = 0; k < res.n_curve; k++) fprintf(f, "%.9g,%.9g,%.9g\n", strain[k], stress[k], lateral[k]);
+            fclose(f);
+        }
+    }
+}
+
 int main(void)
 {
     md_mkdir("out");
@@ -270,12 +312,14 @@ int main(void)
     impact_2d();
     settle_2d();
     pile_3d();
+    uniaxial_3d();
     printf("pictures, curves and files are in %s:\n", OUT);
     printf("  impact_frame_0000..0008.png  impact_element_forces.png  impact_bonds_cracks.png\n"
            "  impact_energies.png  impact_floor_force.png\n"
            "  block_szz.png  block_dz.png  block_group2_coordination.png  block_energies.png\n"
            "  block_floor_force.png  block_history.csv  block_elements.csv  block.vtk  block.mdck\n"
            "  pile3d_szz.png  pile3d_slice.png  pile3d_bonds.png  pile3d_energies.png  pile3d.vtk  pile3d.mdck\n"
+           "  uniaxial_stress_strain.png  uniaxial_stress_strain.csv\n"
            "  (build/viewer turns a .mdck into pictures: build/viewer out/demo/block.mdck --field velocity)\n");
     return 0;
 }
