@@ -1385,11 +1385,11 @@ MD_API md_result md_add_material(md_model *m, const md_material *mat, int *id)
    ========================================================================== */
 static int md__valid_id(const md_model *m, int id) { return id >= 0 && id < m->aNum - 1; }
 
-/* first-use state of an active element: mass and damping from its material
-   and radius, gravity as body force, at rest */
-static void md__init_active(md_model *m, int i)
+/* mass, damping and weight of active element i from its material and
+   radius (mass ~ R^3, mVis = vRate * 2 sqrt(m sqrt(kn^2 + ks^2))) */
+static void md__element_mass(md_model *m, int i)
 {
-    int mat = m->aMatId[i], k;
+    int mat = m->aMatId[i];
     double s = 1.0, mass = 0, kn = m->aKN[i], ks = m->aKS[i];
     if (mat >= 0 && mat < m->nMat) {
         s = m->aR[i] / (0.5 * m->Mats[mat].d);
@@ -1397,11 +1397,34 @@ static void md__init_active(md_model *m, int i)
     }
     m->mM[i] = (md_real)mass;
     m->mVis[i] = (md_real)(m->damping_rate * 2.0 * sqrt(mass * sqrt(kn * kn + ks * ks)));
+    m->mGX[i] = m->mGY[i] = 0;
+    m->mGZ[i] = (md_real)(-mass * m->gravity);
+}
+
+/* element e takes material mat_id, scaled by its radius R against the
+   material's R0 = d/2 (MODEL.md 7): kn, ks ~ R, Fs0 ~ R^2, Fb ~ R^3 */
+static void md__element_material(md_model *m, int e, int mat_id)
+{
+    const md_material *mat = &m->Mats[mat_id];
+    double s = m->aR[e] / (0.5 * mat->d);
+    m->aKN[e] = (md_real)(mat->kn * s);
+    m->aKS[e] = (md_real)(mat->ks * s);
+    m->aBF[e] = (md_real)(mat->fb * s * s * s);
+    m->aFS0[e] = (md_real)(mat->fs0 * s * s);
+    m->aMUp[e] = (md_real)mat->mup;
+    m->aMatId[e] = mat_id;
+    if (e < m->mNum) md__element_mass(m, e);
+}
+
+/* first-use state of an active element: mass and damping from its material
+   and radius, gravity as body force, at rest */
+static void md__init_active(md_model *m, int i)
+{
+    int k;
+    md__element_mass(m, i);
     m->mVX[i] = m->mVY[i] = m->mVZ[i] = 0;
     m->mAX[i] = m->mAY[i] = m->mAZ[i] = 0;
     m->mVFX[i] = m->mVFY[i] = m->mVFZ[i] = 0;
-    m->mGX[i] = m->mGY[i] = 0;
-    m->mGZ[i] = (md_real)(-mass * m->gravity);
     m->mFix[i] = (unsigned char)(m->dims == 2 ? 2 : 0);
     m->rowEvent[i] = 0;
     if (m->track_energy) {
@@ -1568,7 +1591,6 @@ MD_API md_result md_add_elements(md_model *m, const md_obj *obj, int mat_id,
                                  md_kind kind, int *first_id)
 {
     int n, e, aOld, mOld, vOld, first;
-    const md_material *mat;
     md_result r;
     if (!m || !obj) return md__fail(m, MD_ERR_ARG, "md_add_elements: NULL argument");
     n = obj->n;
@@ -1591,20 +1613,13 @@ MD_API md_result md_add_elements(md_model *m, const md_obj *obj, int mat_id,
     if (n == 0) { if (first_id) *first_id = kind == MD_MODEL ? m->mNum : m->aNum - 1; return MD_OK; }
     if (md__reserve_a(m, m->aNum + n) != MD_OK)
         return md__fail(m, MD_ERR_NOMEM, "md_add_elements: out of memory");
-    mat = &m->Mats[mat_id];
     aOld = m->aNum; mOld = m->mNum; vOld = aOld - 1;
     /* append as walls before the virtual element */
     for (e = 0; e < n; e++) {
         int id = vOld + e;
-        double s = obj->r[e] / (0.5 * mat->d);
         m->aX[id] = obj->x[e]; m->aY[id] = obj->y[e]; m->aZ[id] = obj->z[e];
         m->aR[id] = obj->r[e];
-        m->aKN[id] = (md_real)(mat->kn * s);
-        m->aKS[id] = (md_real)(mat->ks * s);
-        m->aBF[id] = (md_real)(mat->fb * s * s * s);
-        m->aFS0[id] = (md_real)(mat->fs0 * s * s);
-        m->aMUp[id] = (md_real)mat->mup;
-        m->aMatId[id] = mat_id;
+        md__element_material(m, id, mat_id); /* id >= mNum: a wall for now */
         m->groupId[id] = obj->groupId ? obj->groupId[e] : 0;
         m->aDX[id] = m->aDY[id] = m->aDZ[id] = 0;
         m->aMX[id] = m->aMY[id] = m->aMZ[id] = 0;
@@ -5507,27 +5522,6 @@ MD_API md_result md_set_group_mat(md_model *m, const char *g, int mat_id)
     return MD_OK;
 }
 
-/* element values of material mat for element e, scaled by radius (as
-   md_add_elements); actives also get mass, damping and gravity */
-static void md__apply_mat(md_model *m, int e, int mat_id)
-{
-    const md_material *mat = &m->Mats[mat_id];
-    double s = m->aR[e] / (0.5 * mat->d);
-    m->aKN[e] = (md_real)(mat->kn * s);
-    m->aKS[e] = (md_real)(mat->ks * s);
-    m->aBF[e] = (md_real)(mat->fb * s * s * s);
-    m->aFS0[e] = (md_real)(mat->fs0 * s * s);
-    m->aMUp[e] = (md_real)mat->mup;
-    m->aMatId[e] = mat_id;
-    if (e < m->mNum) {
-        double mass = mat->mass * s * s * s, kn = m->aKN[e], ks = m->aKS[e];
-        m->mM[e] = (md_real)mass;
-        m->mVis[e] = (md_real)(m->damping_rate * 2.0 * sqrt(mass * sqrt(kn * kn + ks * ks)));
-        m->mGX[e] = m->mGY[e] = 0;
-        m->mGZ[e] = (md_real)(-mass * m->gravity);
-    }
-}
-
 MD_API md_result md_group_mat2model(md_model *m)
 {
     int g, k;
@@ -5542,9 +5536,10 @@ MD_API md_result md_group_mat2model(md_model *m)
     for (g = 0; g < m->nGroup; g++) {
         const md_group *grp = &m->groups[g];
         if (grp->mat < 0) continue;
-        for (k = 0; k < grp->n; k++) md__apply_mat(m, grp->ids[k], grp->mat);
+        for (k = 0; k < grp->n; k++) md__element_material(m, grp->ids[k], grp->mat);
     }
     md__update_virtual(m);
+    m->needPrime = 1; /* new stiffness: new forces, and the dT check again */
     return MD_OK;
 }
 
