@@ -187,6 +187,80 @@ static void test_hard_2d(void)
     md_model_free(&m);
 }
 
+/* a 2D soil box, deposited and compacted with a soft material; its domain
+   is the box grown by its own size on each side */
+static int ts_soil_box(md_model *m, md_box *box, int *soft, int *rock)
+{
+    md_model_desc d = md_default_model_desc();
+    md_material soil, granite;
+    md_box_desc bd;
+    double lo[3] = {-0.08, -1, -0.06}, hi[3] = {0.16, 1, 0.12};
+    d.dims = 2;
+    md_material_init(&soil, "soil", 1e6, 0.2, 1e4, 1e5, 0.6, 2000, 0.008);
+    md_material_init(&granite, "granite", 1e9, 0.2, 1e7, 1e8, 0.8, 2600, 0.008); /* 1000 x stiffer */
+    md_model_init(m, &d);
+    md_add_material(m, &soil, soft);
+    md_add_material(m, &granite, rock);
+    bd = md_default_box(0.08, 0, 0.06, 0.004, *soft);
+    if (md_box_build(m, &bd, box) || md_box_gravity_sediment(m, box, NULL) || md_box_compact(m, box, 2.0, 0.5))
+        return 0;
+    md_set_domain(m, lo, hi);
+    return 1;
+}
+
+/* MatDEM FAQ 5: a stiff material assigned to a packing made soft. At the old
+   dT the step is refused (dT too large for the new stiffness). At the new
+   standard dT, without balancing, the locked-in overlaps either stay bounded
+   or the watchdog names what went wrong; after balanceBondedModel it runs
+   and everything stays in the box. */
+static void test_hard_stiff_material(void)
+{
+    md_model m;
+    md_box box;
+    int soft, rock, e, inside = 1;
+    md_result r;
+    TEST("hard case: fresh stiff material, before and after balanceBondedModel");
+    CHECK(ts_soil_box(&m, &box, &soft, &rock), "soil box: %s", m.error);
+    md_set_group_mat(&m, "sample", rock);
+    md_group_mat2model(&m);
+    r = md_step(&m, 10);
+    CHECK(r == MD_ERR_UNSTABLE && strstr(m.error, "stable limit"), "old dT on the stiff rock: %s", m.error);
+    md_set_standard_dt(&m);
+    r = md_step(&m, 2000);
+    CHECK(r == MD_OK || (r == MD_ERR_UNSTABLE && strlen(m.error) > 20), "unbalanced: %s", m.error);
+    md_model_free(&m);
+    CHECK(ts_soil_box(&m, &box, &soft, &rock), "soil box again: %s", m.error);
+    md_set_group_mat(&m, "sample", rock);
+    md_group_mat2model(&m);
+    md_set_standard_dt(&m);
+    CHECK(md_balance_bonded_model(&m, 0.5) == MD_OK, "balanceBondedModel: %s", m.error);
+    CHECK(md_step(&m, 2000) == MD_OK, "after balancing: %s", m.error);
+    for (e = 0; e < m.mNum; e++)
+        inside &= m.aX[e] > -0.001 && m.aX[e] < 0.081 && m.aZ[e] > -0.001 && m.aZ[e] < box.top + 0.001;
+    CHECK(inside, "every element inside the box");
+    md_model_free(&m);
+}
+
+/* Platens at high pressure: the top platen pushed with 1000 x the stress the
+   soft soil carries. Bounded (squeezed but in the box), or stopped by the
+   watchdog with the cause named. */
+static void test_hard_platen_pressure(void)
+{
+    md_model m;
+    md_box box;
+    int soft, rock, e, inside = 1;
+    md_result r;
+    TEST("hard case: platen at high pressure");
+    CHECK(ts_soil_box(&m, &box, &soft, &rock), "soil box: %s", m.error);
+    md_box_set_platen_stress(&m, &box, MD_TOP, -1e8);
+    r = md_step(&m, 5000);
+    for (e = 0; e < m.mNum; e++)
+        inside &= m.aX[e] > -0.08 && m.aX[e] < 0.16 && m.aZ[e] > -0.06 && m.aZ[e] < 0.12;
+    CHECK((r == MD_OK && inside) || (r == MD_ERR_UNSTABLE && strlen(m.error) > 20),
+          "result %s, inside %d: %s", md_result_string(r), inside, m.error);
+    md_model_free(&m);
+}
+
 static void run_stability_tests(void)
 {
     printf("stability\n");
@@ -196,4 +270,6 @@ static void run_stability_tests(void)
     test_hard_thin_wall();
     test_hard_nan_and_domain();
     test_hard_2d();
+    test_hard_stiff_material();
+    test_hard_platen_pressure();
 }
