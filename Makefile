@@ -11,7 +11,7 @@ B       = build
 EXAMPLES = $(patsubst examples/%.c,$(B)/%,$(wildcard examples/*.c))
 TOOLS    = $(patsubst tools/%.c,$(B)/%,$(wildcard tools/*.c))
 
-.PHONY: all test demo bench examples tools clean check-compile fuzz fuzz-seeds
+.PHONY: all test demo bench sweep examples tools clean check-compile fuzz fuzz-seeds
 all: $(B)/test_matdem $(EXAMPLES) $(TOOLS)
 
 $(B):
@@ -38,6 +38,17 @@ tools: $(TOOLS)
 # block scene against LAMMPS on the same machine, in one script
 bench: $(B)/bench
 	./tools/bench_vs_lammps.sh
+
+# speed against error: the time-step sweep in double and float, the
+# pay-for-what-is-used table, out/sweep/sweep.csv and error_vs_speed.png
+# (SWEEP_ARGS=--quick for a shorter run)
+$(B)/sweep_float: tools/sweep.c matdem.h | $(B)
+	$(CC) $(CFLAGS) -O3 -march=native $(OMP) -DMATDEM_REAL=float -I. $< -o $@ $(LDLIBS)
+
+sweep: $(B)/sweep $(B)/sweep_float
+	./$(B)/sweep $(SWEEP_ARGS)
+	./$(B)/sweep_float $(SWEEP_ARGS)
+	./$(B)/sweep --plot
 
 # the header alone as C99, C++ and with OpenMP, no warnings allowed
 check-compile: | $(B)

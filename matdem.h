@@ -1483,9 +1483,13 @@ MD_API md_result md_move_elements(md_model *m, int n, const int *ids,
             return md__fail(m, MD_ERR_NOMEM, "md_move_elements: out of memory for the crack log");
     }
     for (e = 0; e < n; e++) {
+        /* book the displacement the position really made: with float
+           positions a move below half an ulp of x is rounded away, and its
+           work and shear increment must go with it */
         int i = ids[e];
+        md_real x0 = m->aX[i], y0 = m->aY[i], z0 = m->aZ[i];
         m->aX[i] += dx[e]; m->aY[i] += dy[e]; m->aZ[i] += dz[e];
-        m->aMX[i] += dx[e]; m->aMY[i] += dy[e]; m->aMZ[i] += dz[e];
+        m->aMX[i] += m->aX[i] - x0; m->aMY[i] += m->aY[i] - y0; m->aMZ[i] += m->aZ[i] - z0;
     }
     if (n > 0) m->anyMoved = 1;
     md__update_virtual(m);
