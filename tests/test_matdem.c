@@ -32,6 +32,7 @@ static const char *g_test = "";
 #include "t_core.c"
 #include "t_files.c"
 #include "t_stability.c"
+#include "t_sweep.c"
 
 int main(void)
 {
@@ -39,6 +40,7 @@ int main(void)
     run_core_tests();
     run_files_tests();
     run_stability_tests();
+    run_sweep_tests();
     printf("%d passed, %d failed\n", g_pass, g_fail);
     return g_fail ? 1 : 0;
 }
