@@ -1,6 +1,7 @@
 /* tools/sweep: speed against error (issue 6).
 
-   For each scene the time step runs over 1/4, 1/2, 1, 2, 4 x the standard
+   For each scene the time step runs over 1/4, 1/2, 1, 2, 4 (and 5, which the
+   watchdog refuses: the row says so) x the standard
    step, taken as the UNROUNDED min element period / 50 (md_standard_dt rounds
    it down to one digit; the watchdog's limit is exactly 4 x the unrounded
    value). Every row gives the speed of the stepping loop (element-steps/s,
@@ -52,8 +53,9 @@
 #endif
 
 #define REAL_NAME (sizeof(md_real) == sizeof(float) ? "float" : "double")
-#define N_FACTORS 5
-static const double g_factors[N_FACTORS] = {0.25, 0.5, 1, 2, 4};
+/* 5 x is past the watchdog's limit (4 x): its rows show the refusal */
+#define N_FACTORS 6
+static const double g_factors[N_FACTORS] = {0.25, 0.5, 1, 2, 4, 5};
 static int g_quick;
 static char g_out[256] = "out/sweep";
 
@@ -710,7 +712,7 @@ static int plot(void)
         np[c] = names[c];
         ys[c] = Y[c];
     }
-    if (md_plot_curves(&img, 1000, 640, "error against speed, dt = 1/4 .. 4 x standard (log10 both)",
+    if (md_plot_curves(&img, 1000, 720, "error against speed, dt = 1/4 .. 4 x standard (log10 both)",
                        "log10 simulated time per wall second, in element x standard steps (el-steps/s x dt/std)",
                        "log10 error 1 (see legend)",
                        np_, X, N_SCENES * 2, ys, np) != MD_OK) {
@@ -791,7 +793,7 @@ int main(int argc, char **argv)
             }
     for (n = 0; n < N_SCENES * N_FACTORS; n++) {
         double t = median(sec[n], repeat);
-        rows[n].rate = t > 0 ? rows[n].rate / t : NAN;
+        rows[n].rate = t > 0 && rows[n].steps > 0 ? rows[n].rate / t : NAN;
     }
     /* the dT of each row: factor x the unrounded standard step of its scene */
     for (sc = 0; sc < N_SCENES; sc++) {
