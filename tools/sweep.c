@@ -40,6 +40,7 @@
                                        and draw DIR/error_vs_speed.png
    One thread (timings on a shared machine; small scenes step on one thread
    anyway). */
+#define _POSIX_C_SOURCE 200809L /* clock_gettime, mkdir under -std=c99 */
 #define MATDEM_IMPLEMENTATION
 #include "matdem.h"
 #include <math.h>
