@@ -59,6 +59,8 @@ check-compile: | $(B)
 	$(CXX) -std=c++11 $(WARN) -Werror -I. -c $(B)/cc.cc -o $(B)/cc3.o
 	$(CXX) -std=c++11 $(WARN) -Werror -fopenmp -I. -c $(B)/cc.cc -o $(B)/cc4.o
 	clang -std=c99 $(WARN) -Werror -I. -c $(B)/cc.c -o $(B)/cc5.o
+	$(CC) -std=c99 $(WARN) -Werror -DMATDEM_REAL=float -I. -c $(B)/cc.c -o $(B)/cc7.o
+	$(CXX) -std=c++11 $(WARN) -Werror -DMATDEM_REAL=float -I. -c $(B)/cc.cc -o $(B)/cc8.o
 	printf '#include <stb/stb_image_write.h>\n' | cat - $(B)/cc.c > $(B)/cc_stb.c
 	if [ -f /usr/include/stb/stb_image_write.h ]; then $(CC) -std=c99 $(WARN) -Werror -I. -c $(B)/cc_stb.c -o $(B)/cc6.o; fi
 
