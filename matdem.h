@@ -281,9 +281,12 @@ typedef struct md_model {
     unsigned char *bFilter;     /* 1: bonded (NULL until something bonds) */
     unsigned char *nBreak;      /* internal: crack type on the breaking step */
     md_real *nBondRate;         /* strength multiplier (NULL with bFilter) */
-    md_real *nFn;               /* signed normal force on the row element, N */
+    md_real *nFnX, *nFnY, *nFnZ;/* normal force on the row element, N */
     md_real *nFsX, *nFsY, *nFsZ;/* shear force on the row element (history) */
     md_real *nClump;            /* initial overlap of clump pairs (NULL) */
+    unsigned char *nMirror;     /* slot of the row element in the neighbour's
+                                   row (actives only; NULL if nCol > 255);
+                                   derived, refreshed by every rebuild */
     /* settings */
     double dT;                  /* time step, s (rw) */
     double dSide;               /* neighbour search margin, m (rw; md_add_elements
@@ -674,7 +677,8 @@ static int md__m_fields(md_model *m, md__field *f)
 static int md__slot_fields(md_model *m, md__field *f, int with_null)
 {
     int n = 0, k;
-    MD__F(f, nBall); MD__F(f, cFilter); MD__F(f, tFilter); MD__F(f, nFn);
+    MD__F(f, nBall); MD__F(f, cFilter); MD__F(f, tFilter);
+    MD__F(f, nFnX); MD__F(f, nFnY); MD__F(f, nFnZ);
     MD__F(f, bFilter); MD__F(f, nBreak); MD__F(f, nBondRate);
     MD__F(f, nFsX); MD__F(f, nFsY); MD__F(f, nFsZ); MD__F(f, nClump);
     if (!with_null) { /* drop the absent optional arrays */
@@ -815,7 +819,7 @@ MD_API void md_model_free(md_model *m)
     n = md__slot_fields(m, f, 1); md__free_fields(f, n);
     MD_FREE(m->Mats); MD_FREE(m->cracks);
     MD_FREE(m->gridStart); MD_FREE(m->gridIds); MD_FREE(m->gridCell);
-    MD_FREE(m->rowScratch);
+    MD_FREE(m->rowScratch); MD_FREE(m->nMirror);
     {
         md_log_fn log = m->log;
         void *user = m->log_user;
@@ -901,7 +905,7 @@ static void md__slot_clear(md_model *m, size_t s)
 {
     m->nBall[s] = m->aNum - 1;
     m->cFilter[s] = m->tFilter[s] = 0;
-    m->nFn[s] = 0;
+    m->nFnX[s] = m->nFnY[s] = m->nFnZ[s] = 0;
     if (m->bFilter) { m->bFilter[s] = 0; m->nBreak[s] = 0; m->nBondRate[s] = 1; }
     if (m->nFsX) m->nFsX[s] = m->nFsY[s] = m->nFsZ[s] = 0;
     if (m->nClump) m->nClump[s] = 0;
@@ -909,7 +913,7 @@ static void md__slot_clear(md_model *m, size_t s)
 
 static void md__copy_slot_mirrored(md_model *m, size_t to, size_t from)
 {
-    m->nFn[to] = m->nFn[from];
+    m->nFnX[to] = -m->nFnX[from]; m->nFnY[to] = -m->nFnY[from]; m->nFnZ[to] = -m->nFnZ[from];
     if (m->bFilter) { m->bFilter[to] = m->bFilter[from]; m->nBondRate[to] = m->nBondRate[from]; }
     if (m->nFsX) { m->nFsX[to] = -m->nFsX[from]; m->nFsY[to] = -m->nFsY[from]; m->nFsZ[to] = -m->nFsZ[from]; }
     if (m->nClump) m->nClump[to] = m->nClump[from];
@@ -1310,6 +1314,19 @@ static md_result md__grid_build(md_model *m)
     return MD_OK;
 }
 
+/* index of the first id >= i in an ascending row of W ids (branch free: the
+   steps depend only on W, so they are predicted) */
+MD__INLINE int md__lower_bound(const int *row, int W, int i)
+{
+    int lo = 0, n = W;
+    while (n > 1) {
+        const int half = n / 2;
+        lo = row[lo + half - 1] < i ? lo + half : lo;
+        n -= half;
+    }
+    return lo + (row[lo] < i);
+}
+
 /* is j within the search range of i (gap < dSide)? */
 MD__INLINE int md__in_range(const md_model *m, int i, int j)
 {
@@ -1400,13 +1417,15 @@ static md_result md__ensure_slots(md_model *m)
     m->nBall = (int *)md__alloc(n, sizeof(int));
     m->cFilter = (unsigned char *)md__calloc(n, 1);
     m->tFilter = (unsigned char *)md__calloc(n, 1);
-    m->nFn = (md_real *)md__calloc(n, sizeof(md_real));
+    m->nFnX = (md_real *)md__calloc(n, sizeof(md_real));
+    m->nFnY = (md_real *)md__calloc(n, sizeof(md_real));
+    m->nFnZ = (md_real *)md__calloc(n, sizeof(md_real));
     if (m->shear) {
         m->nFsX = (md_real *)md__calloc(n, sizeof(md_real));
         m->nFsY = (md_real *)md__calloc(n, sizeof(md_real));
         m->nFsZ = (md_real *)md__calloc(n, sizeof(md_real));
     }
-    if (!m->nBall || !m->cFilter || !m->tFilter || !m->nFn ||
+    if (!m->nBall || !m->cFilter || !m->tFilter || !m->nFnX || !m->nFnY || !m->nFnZ ||
         (m->shear && (!m->nFsX || !m->nFsY || !m->nFsZ))) {
         md__field f[MD__MAX_FIELDS];
         int nf = md__slot_fields(m, f, 1);
@@ -1474,6 +1493,31 @@ static void md__row_update(md_model *m, int i, unsigned char *scratch)
     }
 }
 
+/* nMirror: for each slot (i, s) with an active neighbour j, the slot of i in
+   row j, so the fast kernel writes a pair's mirror without a search. One
+   byte a slot; rows wider than 255 go without (the kernel searches). */
+static md_result md__mirror_build(md_model *m)
+{
+    const int W = m->nCol;
+    const size_t n = (size_t)m->mNum * W;
+    int i;
+    MD_FREE(m->nMirror);
+    m->nMirror = NULL;
+    if (W > 255 || m->mNum == 0) return MD_OK;
+    m->nMirror = (unsigned char *)md__alloc(n, 1);
+    if (!m->nMirror) return MD_ERR_NOMEM;
+    MD__OMP_FOR
+    for (i = 0; i < m->mNum; i++) {
+        int s;
+        for (s = 0; s < W; s++) {
+            const size_t a = (size_t)i * W + s;
+            const int j = m->nBall[a];
+            m->nMirror[a] = (unsigned char)(j < m->mNum ? md__lower_bound(m->nBall + (size_t)j * W, W, i) : 0);
+        }
+    }
+    return MD_OK;
+}
+
 static md_result md__rebuild(md_model *m)
 {
     md__field f[MD__MAX_FIELDS];
@@ -1512,6 +1556,7 @@ static md_result md__rebuild(md_model *m)
             for (row = 0; row < m->mNum; row++) md__row_update(m, row, mine);
         }
         if (maxc < m->nCol && (r = md__restride(m, maxc)) != MD_OK) return r;
+        if ((r = md__mirror_build(m)) != MD_OK) return r;
     }
     for (e = 0; e < m->aNum; e++) { m->aX0[e] = m->aX[e]; m->aY0[e] = m->aY[e]; m->aZ0[e] = m->aZ[e]; }
     m->needRebuild = 0;
@@ -1678,306 +1723,272 @@ static md_result md__log_cracks(md_model *m)
 /* ==========================================================================
    8. Contact law: linear elastic bonded (the row kernel)
    ========================================================================== */
-/* What one row returns: the contact force on its element and the energy its
-   slots turned into heat or took from explicit moves this step. Heats of a
-   pair of actives are split half to each row (both rows compute the pair);
-   a pair with a wall is computed once, by the active's row, in full. */
+/* One law, md__law, gives the new state of a slot. Two kernels walk the
+   neighbour matrix with it:
+   - the reference kernel (md__row_ref) takes every slot of every row, each
+     row on its own: the plain reading of MODEL.md 3. Rows i and j compute
+     their pair twice and get exact opposites, because every step of the law
+     is even or odd under swapping i and j and IEEE rounding is symmetric
+     (fl(-a) = -fl(a)).
+   - the fast kernel (md__row_pairs, driven from section 9) computes each pair
+     once, in the row of its lower id (a wall pair in the active's row),
+     writes the slot and its mirror, and each row then sums its slots in slot
+     order. Same operations on the same values, so the same bits.
+   A pair's heats and the work of explicit moves on it are booked to the row
+   that owns the pair (the lower id, or the active of a wall pair) in both
+   kernels, so per-element accounts do not depend on the thread count. */
+
+/* The arrays the law reads and writes, copied out of the model into a local
+   once per pass: a local copy cannot be aliased by the kernel's stores (a
+   store to cFilter, a char, could alias any field of *m and force reloads). */
+typedef struct md__hot {
+    const md_real *aX, *aY, *aZ, *aR, *aKN, *aKS, *aMUp, *aBF, *aFS0;
+    const md_real *aDX, *aDY, *aDZ, *aMX, *aMY, *aMZ, *nBondRate, *nClump;
+    const int *nBall;
+    const unsigned char *nMirror;
+    md_real *nFnX, *nFnY, *nFnZ, *nFsX, *nFsY, *nFsZ;
+    unsigned char *cFilter, *tFilter, *bFilter, *nBreak;
+    md_real dSide;
+    int mNum, W;
+} md__hot;
+
+MD__INLINE md__hot md__hot_of(md_model *m)
+{
+    md__hot h;
+    h.aX = m->aX; h.aY = m->aY; h.aZ = m->aZ; h.aR = m->aR; h.aKN = m->aKN; h.aKS = m->aKS;
+    h.aMUp = m->aMUp; h.aBF = m->aBF; h.aFS0 = m->aFS0;
+    h.aDX = m->aDX; h.aDY = m->aDY; h.aDZ = m->aDZ; h.aMX = m->aMX; h.aMY = m->aMY; h.aMZ = m->aMZ;
+    h.nBondRate = m->nBondRate; h.nClump = m->nClump; h.nBall = m->nBall; h.nMirror = m->nMirror;
+    h.nFnX = m->nFnX; h.nFnY = m->nFnY; h.nFnZ = m->nFnZ;
+    h.nFsX = m->nFsX; h.nFsY = m->nFsY; h.nFsZ = m->nFsZ;
+    h.cFilter = m->cFilter; h.tFilter = m->tFilter; h.bFilter = m->bFilter; h.nBreak = m->nBreak;
+    h.dSide = (md_real)m->dSide; h.mNum = m->mNum; h.W = m->nCol;
+    return h;
+}
+
+/* the row element's own values, read once per row */
+typedef struct md__self {
+    md_real x, y, z, r, kn, ks, mu, bf, fs0, dx, dy, dz, mx, my, mz;
+} md__self;
+
+MD__INLINE md__self md__self_of(const md__hot *h, int i)
+{
+    md__self e;
+    e.x = h->aX[i]; e.y = h->aY[i]; e.z = h->aZ[i]; e.r = h->aR[i];
+    e.kn = h->aKN[i]; e.ks = h->aKS[i]; e.mu = h->aMUp[i]; e.bf = h->aBF[i]; e.fs0 = h->aFS0[i];
+    e.dx = h->aDX[i]; e.dy = h->aDY[i]; e.dz = h->aDZ[i];
+    e.mx = h->aMX[i]; e.my = h->aMY[i]; e.mz = h->aMZ[i];
+    return e;
+}
+
+/* the new state of a slot, seen from the row element */
+typedef struct md__slot_new {
+    md_real Fn, nx, ny, nz;  /* normal force Fn along the unit normal n (to j) */
+    md_real tx, ty, tz;      /* shear force */
+    int bonded, brk;         /* bond after the step; crack type of this step or 0 */
+} md__slot_new;
+
+/* what a row books: its contact force, and the heats and move work of the
+   pairs it owns */
 typedef struct md__row_acc {
     md_real fx, fy, fz;
     md_real heat_friction, heat_tensile, heat_shear, work;
     int events;
 } md__row_acc;
 
-/* The flags of the kernels below are compile-time constants at every call,
-   so each combination compiles to its own loop without the unused parts
-   (pay only for what the scene uses):
+/* The flags of the kernels are compile-time constants at every call, so each
+   combination compiles to its own loop without the unused parts:
      BOND  bond arrays exist          SHEAR  tangential springs on
-     CLUMP clump overlaps exist       MOVED  something was moved explicitly */
-
-/* One slot, the plain way: the law of MODEL.md 3 written out with branches.
-   This is the reference kernel, and the fast kernel's path for slots whose
-   bond breaks. Adds the slot's force and energies to *acc. */
-MD__INLINE void md__slot_ref(md_model *m, int i, size_t a, md__row_acc *acc,
-                             const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
+     CLUMP clump overlaps exist       MOVED  something was moved explicitly
+   The law for slot a (neighbour j) of the row element me, on the state stored
+   in slot a. OWN: this row books the pair's heats and work. Branches are on
+   rare events (sliding, breaking), so the common contact is straight code. */
+MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int OWN,
+                       md__slot_new *o, md__row_acc *acc,
+                       const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
 {
-    const int j = m->nBall[a], mNum = m->mNum;
-    const md_real dx = m->aX[j] - m->aX[i], dy = m->aY[j] - m->aY[i], dz = m->aZ[j] - m->aZ[i];
-    const md_real L = sqrt(dx * dx + dy * dy + dz * dz);
-    const md_real inv = L > 0 ? 1 / L : 0;
-    const md_real nx = dx * inv, ny = dy * inv, nz = dz * inv;
-    const md_real gap = L - (m->aR[i] + m->aR[j]);
-    const md_real Xn = CLUMP ? gap + m->nClump[a] : gap;
-    const md_real kni = m->aKN[i], knj = m->aKN[j], kns = kni + knj;
-    const md_real Kn = kns > 0 ? kni * knj / kns : 0;
-    const md_real w = j < mNum ? (md_real)0.5 : (md_real)1;
-    const int comp = Xn < -MD__COMPRESSION_EPS;
-    int bonded = BOND ? m->bFilter[a] : 0;
-    md_real Fn = (comp || bonded) ? Kn * Xn : 0;
-    md_real tx = 0, ty = 0, tz = 0, ox = 0, oy = 0, oz = 0, ux = 0, uy = 0, uz = 0, Ks = 0;
-    if (SHEAR) {
-        const md_real ksi = m->aKS[i], ksj = m->aKS[j], kss = ksi + ksj;
-        md_real p, un;
-        Ks = kss > 0 ? ksi * ksj / kss : 0;
-        /* old shear force turned into the present contact plane */
-        ox = m->nFsX[a]; oy = m->nFsY[a]; oz = m->nFsZ[a];
-        p = ox * nx + oy * ny + oz * nz;
-        ox -= p * nx; oy -= p * ny; oz -= p * nz;
-        /* tangential part of j's displacement relative to i in this step */
-        ux = m->aDX[j] - m->aDX[i]; uy = m->aDY[j] - m->aDY[i]; uz = m->aDZ[j] - m->aDZ[i];
-        un = ux * nx + uy * ny + uz * nz;
-        ux -= un * nx; uy -= un * ny; uz -= un * nz;
-        if (comp || bonded) { tx = ox + Ks * ux; ty = oy + Ks * uy; tz = oz + Ks * uz; }
-    }
-    if (BOND && bonded) {
-        const md_real rate = m->nBondRate[a];
-        const md_real Fb = md__minr(m->aBF[i], m->aBF[j]) * rate;
-        const md_real t2 = tx * tx + ty * ty + tz * tz;
-        if (Fn >= Fb || gap > (md_real)m->dSide) { /* tensile crack: all stored energy to heat */
-            acc->heat_tensile += w * ((Kn > 0 ? (md_real)0.5 * Fn * Fn / Kn : 0) + (Ks > 0 ? (md_real)0.5 * t2 / Ks : 0));
-            Fn = 0; tx = ty = tz = 0;
-            m->bFilter[a] = 0; m->nBreak[a] = MD_CRACK_TENSILE; acc->events++;
-            bonded = 0;
-        } else if (SHEAR) {
-            const md_real fric = comp ? -md__minr(m->aMUp[i], m->aMUp[j]) * Fn : 0;
-            const md_real cap = md__minr(m->aFS0[i], m->aFS0[j]) * rate + fric;
-            if (t2 > cap * cap) { /* shear crack: keeps only the frictional part */
-                md_real keep = comp ? fric / sqrt(t2) : 0, e;
-                e = Ks > 0 ? (md_real)0.5 * t2 * (1 - keep * keep) / Ks : 0;
-                if (!comp) { e += Kn > 0 ? (md_real)0.5 * Fn * Fn / Kn : 0; Fn = 0; }
-                acc->heat_shear += w * e;
-                tx *= keep; ty *= keep; tz *= keep;
-                m->bFilter[a] = 0; m->nBreak[a] = MD_CRACK_SHEAR; acc->events++;
-                bonded = 0;
+    const int j = h->nBall[a];
+    const md_real dx = h->aX[j] - me->x, dy = h->aY[j] - me->y, dz = h->aZ[j] - me->z;
+    const md_real d2 = dx * dx + dy * dy + dz * dz, rsum = me->r + h->aR[j];
+    const int bonded0 = BOND ? h->bFilter[a] : 0;
+    md_real Fn = 0, nx = 0, ny = 0, nz = 0, tx = 0, ty = 0, tz = 0;
+    int bonded = bonded0, brk = 0, act = 0;
+    /* a gap for sure (d^2 above rsum^2 by far more than rounding): no force,
+       no square root; otherwise the exact test on Xn */
+    if (bonded0 || CLUMP || !(d2 > rsum * rsum * (1 + (md_real)1e-9))) {
+        const md_real L = sqrt(d2), inv = L > 0 ? 1 / L : 0;
+        const md_real gap = L - rsum, Xn = CLUMP ? gap + h->nClump[a] : gap;
+        const int comp = Xn < -MD__COMPRESSION_EPS;
+        act = comp || bonded0;
+        if (act) {
+            const md_real knj = h->aKN[j], kns = me->kn + knj;
+            const md_real Kn = kns > 0 ? me->kn * knj / kns : 0;
+            md_real ox = 0, oy = 0, oz = 0, ux = 0, uy = 0, uz = 0, Ks = 0;
+            nx = dx * inv; ny = dy * inv; nz = dz * inv;
+            Fn = Kn * Xn;
+            if (SHEAR) {
+                const md_real ksj = h->aKS[j], kss = me->ks + ksj;
+                md_real p, un;
+                Ks = kss > 0 ? me->ks * ksj / kss : 0;
+                /* old shear force turned into the present contact plane */
+                ox = h->nFsX[a]; oy = h->nFsY[a]; oz = h->nFsZ[a];
+                p = ox * nx + oy * ny + oz * nz;
+                ox -= p * nx; oy -= p * ny; oz -= p * nz;
+                /* tangential part of j's displacement relative to i in this step */
+                ux = h->aDX[j] - me->dx; uy = h->aDY[j] - me->dy; uz = h->aDZ[j] - me->dz;
+                un = ux * nx + uy * ny + uz * nz;
+                ux -= un * nx; uy -= un * ny; uz -= un * nz;
+                tx = ox + Ks * ux; ty = oy + Ks * uy; tz = oz + Ks * uz;
+            }
+            if (BOND && bonded) {
+                const md_real rate = h->nBondRate[a];
+                const md_real Fb = md__minr(me->bf, h->aBF[j]) * rate;
+                const md_real t2 = tx * tx + ty * ty + tz * tz;
+                if (Fn >= Fb || gap > h->dSide) { /* tensile crack: all stored energy to heat */
+                    if (OWN)
+                        acc->heat_tensile += (Kn > 0 ? (md_real)0.5 * Fn * Fn / Kn : 0) + (Ks > 0 ? (md_real)0.5 * t2 / Ks : 0);
+                    Fn = 0; tx = ty = tz = 0;
+                    brk = MD_CRACK_TENSILE;
+                } else if (SHEAR) {
+                    const md_real fric = comp ? -md__minr(me->mu, h->aMUp[j]) * Fn : 0;
+                    const md_real cap = md__minr(me->fs0, h->aFS0[j]) * rate + fric;
+                    if (t2 > cap * cap) { /* shear crack: keeps only the frictional part */
+                        md_real keep = comp ? fric / sqrt(t2) : 0, e;
+                        e = Ks > 0 ? (md_real)0.5 * t2 * (1 - keep * keep) / Ks : 0;
+                        if (!comp) { e += Kn > 0 ? (md_real)0.5 * Fn * Fn / Kn : 0; Fn = 0; }
+                        if (OWN) acc->heat_shear += e;
+                        tx *= keep; ty *= keep; tz *= keep;
+                        brk = MD_CRACK_SHEAR;
+                    }
+                }
+                if (brk) { bonded = 0; acc->events++; }
+            } else if (SHEAR) { /* Coulomb sliding (here comp holds) */
+                const md_real cap = -md__minr(me->mu, h->aMUp[j]) * Fn;
+                const md_real t2 = tx * tx + ty * ty + tz * tz;
+                if (t2 > cap * cap) {
+                    const md_real k = cap / sqrt(t2);
+                    tx *= k; ty *= k; tz *= k;
+                    /* heat = work put into the spring - change of its energy */
+                    if (OWN && Ks > 0)
+                        acc->heat_friction += (md_real)0.5 * ((ox + tx) * ux + (oy + ty) * uy + (oz + tz) * uz) -
+                                              (md_real)0.5 * (tx * tx + ty * ty + tz * tz - ox * ox - oy * oy - oz * oz) / Ks;
+                }
             }
         }
-    } else if (SHEAR && comp) { /* Coulomb sliding */
-        const md_real cap = -md__minr(m->aMUp[i], m->aMUp[j]) * Fn;
-        const md_real t2 = tx * tx + ty * ty + tz * tz;
-        if (t2 > cap * cap) {
-            const md_real k = cap / sqrt(t2);
-            tx *= k; ty *= k; tz *= k;
-            /* heat = work put into the spring - change of its energy */
-            if (Ks > 0)
-                acc->heat_friction += w * ((md_real)0.5 * ((ox + tx) * ux + (oy + ty) * uy + (oz + tz) * uz) -
-                                           (md_real)0.5 * (tx * tx + ty * ty + tz * tz - ox * ox - oy * oy - oz * oz) / Ks);
-        }
     }
-    if (MOVED) { /* work of explicit moves, trapezoid of old and new slot force */
-        const md_real mxr = (j < mNum ? 0 : m->aMX[j]) - m->aMX[i];
-        const md_real myr = (j < mNum ? 0 : m->aMY[j]) - m->aMY[i];
-        const md_real mzr = (j < mNum ? 0 : m->aMZ[j]) - m->aMZ[i];
-        md_real gx = (m->nFn[a] + Fn) * nx, gy = (m->nFn[a] + Fn) * ny, gz = (m->nFn[a] + Fn) * nz;
-        if (SHEAR) { gx += m->nFsX[a] + tx; gy += m->nFsY[a] + ty; gz += m->nFsZ[a] + tz; }
+    if (MOVED && OWN) { /* work of explicit moves on the pair, trapezoid of old and new force on i */
+        const md_real mxr = h->aMX[j] - me->mx, myr = h->aMY[j] - me->my, mzr = h->aMZ[j] - me->mz;
+        md_real gx = h->nFnX[a] + Fn * nx, gy = h->nFnY[a] + Fn * ny, gz = h->nFnZ[a] + Fn * nz;
+        if (SHEAR) { gx += h->nFsX[a] + tx; gy += h->nFsY[a] + ty; gz += h->nFsZ[a] + tz; }
         acc->work += (md_real)0.5 * (gx * mxr + gy * myr + gz * mzr);
     }
-    m->nFn[a] = Fn;
-    if (SHEAR) { m->nFsX[a] = tx; m->nFsY[a] = ty; m->nFsZ[a] = tz; }
-    m->cFilter[a] = (unsigned char)(Fn < 0);
-    m->tFilter[a] = (unsigned char)(bonded && Fn > 0);
-    acc->fx += Fn * nx + tx;
-    acc->fy += Fn * ny + ty;
-    acc->fz += Fn * nz + tz;
+    o->Fn = Fn; o->nx = nx; o->ny = ny; o->nz = nz;
+    o->tx = tx; o->ty = ty; o->tz = tz;
+    o->bonded = bonded; o->brk = brk;
+    return act;
 }
 
-/* the reference kernel: every slot through md__slot_ref, in slot order */
-MD__INLINE void md__row_ref(md_model *m, int i, md__row_acc *acc,
+/* was the slot's stored state all zero? (then so is its mirror's) */
+MD__INLINE int md__slot_idle(const md__hot *h, size_t a, const int SHEAR)
+{
+    int z = h->nFnX[a] == 0 && h->nFnY[a] == 0 && h->nFnZ[a] == 0;
+    if (SHEAR) z = z && h->nFsX[a] == 0 && h->nFsY[a] == 0 && h->nFsZ[a] == 0;
+    return z;
+}
+
+/* store the new state in slot a, as seen from the row element (sg = 1) or
+   from the neighbour (sg = -1: the mirror slot; negation is exact) */
+MD__INLINE void md__slot_store(const md__hot *h, size_t a, const md__slot_new *o, const md_real sg,
+                               const int BOND, const int SHEAR)
+{
+    h->nFnX[a] = sg * (o->Fn * o->nx); h->nFnY[a] = sg * (o->Fn * o->ny); h->nFnZ[a] = sg * (o->Fn * o->nz);
+    if (SHEAR) { h->nFsX[a] = sg * o->tx; h->nFsY[a] = sg * o->ty; h->nFsZ[a] = sg * o->tz; }
+    h->cFilter[a] = (unsigned char)(o->Fn < 0);
+    h->tFilter[a] = (unsigned char)(o->bonded && o->Fn > 0);
+    if (BOND) {
+        h->bFilter[a] = (unsigned char)o->bonded;
+        if (o->brk && sg > 0) h->nBreak[a] = (unsigned char)o->brk; /* logged from this row */
+    }
+}
+
+/* the reference kernel: every slot through the law, in slot order; the row
+   owns a slot when j is a wall or j > i */
+MD__INLINE void md__row_ref(const md__hot *h, int i, md__row_acc *acc,
                             const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
 {
-    const size_t base = (size_t)i * m->nCol;
+    const size_t base = (size_t)i * h->W;
+    const md__self me = md__self_of(h, i);
     int s;
     memset(acc, 0, sizeof *acc);
-    for (s = 0; s < m->nCol; s++) md__slot_ref(m, i, base + s, acc, BOND, SHEAR, CLUMP, MOVED);
+    for (s = 0; s < h->W; s++) {
+        const size_t a = base + s;
+        const int j = h->nBall[a];
+        md__slot_new o;
+        if (j > i) md__law(h, &me, a, 1, &o, acc, BOND, SHEAR, CLUMP, MOVED);
+        else md__law(h, &me, a, 0, &o, acc, BOND, SHEAR, CLUMP, MOVED);
+        md__slot_store(h, a, &o, 1, BOND, SHEAR);
+        acc->fx += o.Fn * o.nx + o.tx;
+        acc->fy += o.Fn * o.ny + o.ty;
+        acc->fz += o.Fn * o.nz + o.tz;
+    }
 }
 
-/* The fast kernel, same law in two phases. Phase A runs over the row without
-   branches, so the compiler vectorises it: geometry, normal force, shear
-   spring with Coulomb sliding, the slot's force into a row buffer. A slot
-   whose bond breaks this step is only flagged (its state left as it was).
-   Phase B sums the buffer in slot order (the same additions in the same
-   order as the reference kernel, so the same bits) and sends flagged slots
-   through md__slot_ref. */
-
-/* the row element's own values, read once */
-typedef struct md__row_self {
-    md_real x, y, z, r, kn, ks, mu, bf, fs0, dx, dy, dz, mx, my, mz, dSide;
-    int mNum;
-} md__row_self;
-
-/* Phase A. Every array is a parameter with restrict, which is what lets the
-   compiler vectorise the gathers (aX[j] ...) next to the slot stores.
-   out holds 6 arrays of W: force x, y, z, friction heat, move work, flag. */
-MD__INLINE void md__phase_a(const int W, const md__row_self self, const int *MD_RESTRICT nb,
-                            const md_real *MD_RESTRICT aX, const md_real *MD_RESTRICT aY,
-                            const md_real *MD_RESTRICT aZ, const md_real *MD_RESTRICT aR,
-                            const md_real *MD_RESTRICT aKN, const md_real *MD_RESTRICT aKS,
-                            const md_real *MD_RESTRICT aMUp, const md_real *MD_RESTRICT aBF,
-                            const md_real *MD_RESTRICT aFS0, const md_real *MD_RESTRICT aDX,
-                            const md_real *MD_RESTRICT aDY, const md_real *MD_RESTRICT aDZ,
-                            const md_real *MD_RESTRICT aMX, const md_real *MD_RESTRICT aMY,
-                            const md_real *MD_RESTRICT aMZ, const unsigned char *MD_RESTRICT bF,
-                            const md_real *MD_RESTRICT rate, const md_real *MD_RESTRICT clump,
-                            md_real *MD_RESTRICT nFn, md_real *MD_RESTRICT FsX,
-                            md_real *MD_RESTRICT FsY, md_real *MD_RESTRICT FsZ,
-                            md_real *MD_RESTRICT out,
-                            const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
+/* Fast kernel, first half: the pairs row i owns (its slots with j > i, a
+   suffix of the ascending row), each written to slot (i, s) and to the
+   mirror slot (j, nMirror). No two rows write the same slot, so rows run in
+   parallel without locks. A slot that stays without force (a gap, before
+   and after) writes nothing. The row's force is summed later (md__row_sum). */
+MD__INLINE void md__row_pairs(const md__hot *h, int i, md__row_acc *acc,
+                              const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
 {
-    md_real *MD_RESTRICT bx = out, *MD_RESTRICT by = out + W, *MD_RESTRICT bz = out + 2 * W;
-    md_real *MD_RESTRICT bh = out + 3 * W, *MD_RESTRICT bw = out + 4 * W, *MD_RESTRICT bk = out + 5 * W;
-    const md_real xi = self.x, yi = self.y, zi = self.z, ri = self.r, kni = self.kn, ksi = self.ks;
-    const md_real mui = self.mu, bfi = self.bf, fsi = self.fs0;
-    int s;
-    for (s = 0; s < W; s++) { /* no branches: bitwise & |, selects, safe divisors */
-        const int j = nb[s];
-        const md_real dx = aX[j] - xi, dy = aY[j] - yi, dz = aZ[j] - zi;
-        const md_real L = sqrt(dx * dx + dy * dy + dz * dz);
-        const md_real inv = L > 0 ? 1 / (L > 0 ? L : 1) : 0;
-        const md_real nx = dx * inv, ny = dy * inv, nz = dz * inv;
-        const md_real gap = L - (ri + aR[j]);
-        const md_real Xn = CLUMP ? gap + clump[s] : gap;
-        const md_real knj = aKN[j], kns = kni + knj;
-        const md_real Kn = kns > 0 ? kni * knj / (kns > 0 ? kns : 1) : 0;
-        const md_real w = j < self.mNum ? (md_real)0.5 : (md_real)1;
-        const int comp = Xn < -MD__COMPRESSION_EPS;
-        const int bonded = BOND ? bF[s] != 0 : 0;
-        const int act = comp | bonded;
-        const md_real Fn = act ? Kn * Xn : 0;
-        md_real tx = 0, ty = 0, tz = 0, heat = 0;
-        int brk = 0;
-        if (SHEAR) {
-            const md_real ksj = aKS[j], kss = ksi + ksj;
-            const md_real Ks = kss > 0 ? ksi * ksj / (kss > 0 ? kss : 1) : 0;
-            const md_real ox0 = FsX[s], oy0 = FsY[s], oz0 = FsZ[s];
-            const md_real p = ox0 * nx + oy0 * ny + oz0 * nz;
-            const md_real ox = ox0 - p * nx, oy = oy0 - p * ny, oz = oz0 - p * nz;
-            const md_real ux0 = aDX[j] - self.dx, uy0 = aDY[j] - self.dy, uz0 = aDZ[j] - self.dz;
-            const md_real un = ux0 * nx + uy0 * ny + uz0 * nz;
-            const md_real ux = ux0 - un * nx, uy = uy0 - un * ny, uz = uz0 - un * nz;
-            const md_real mu = aMUp[j] < mui ? aMUp[j] : mui;
-            const md_real cap = -mu * Fn;
-            md_real t2, k, e;
-            int slide;
-            tx = act ? ox + Ks * ux : 0; ty = act ? oy + Ks * uy : 0; tz = act ? oz + Ks * uz : 0;
-            t2 = tx * tx + ty * ty + tz * tz;
-            slide = (!bonded) & comp & (t2 > cap * cap);
-            k = slide ? cap / sqrt(slide ? t2 : 1) : 1;
-            tx *= k; ty *= k; tz *= k;
-            /* friction heat = work put into the spring - change of its energy */
-            e = (md_real)0.5 * ((ox + tx) * ux + (oy + ty) * uy + (oz + tz) * uz) -
-                (md_real)0.5 * (tx * tx + ty * ty + tz * tz - ox * ox - oy * oy - oz * oz) / (Ks > 0 ? Ks : 1);
-            heat = (slide & (Ks > 0)) ? w * e : 0;
-        }
-        if (BOND) { /* breaking is rare: flag it, md__slot_ref does it in phase B */
-            const md_real bfj = aBF[j];
-            const md_real Fb = (bfi < bfj ? bfi : bfj) * rate[s];
-            brk = bonded & ((Fn >= Fb) | (gap > self.dSide));
-            if (SHEAR) {
-                const md_real muj = aMUp[j], fsj = aFS0[j];
-                const md_real fric = comp ? -(muj < mui ? muj : mui) * Fn : 0;
-                const md_real capb = (fsi < fsj ? fsi : fsj) * rate[s] + fric;
-                brk |= bonded & (tx * tx + ty * ty + tz * tz > capb * capb);
-            }
-        }
-        if (MOVED) { /* work of explicit moves, trapezoid of old and new slot force */
-            const int wall = j >= self.mNum;
-            const md_real mxj = aMX[j], myj = aMY[j], mzj = aMZ[j];
-            const md_real mxr = (wall ? mxj : 0) - self.mx, myr = (wall ? myj : 0) - self.my;
-            const md_real mzr = (wall ? mzj : 0) - self.mz;
-            md_real gx = (nFn[s] + Fn) * nx, gy = (nFn[s] + Fn) * ny, gz = (nFn[s] + Fn) * nz;
-            if (SHEAR) { gx += FsX[s] + tx; gy += FsY[s] + ty; gz += FsZ[s] + tz; }
-            bw[s] = brk ? 0 : (md_real)0.5 * (gx * mxr + gy * myr + gz * mzr);
-        }
-        bk[s] = brk ? 1 : 0;
-        bh[s] = brk ? 0 : heat;
-        bx[s] = brk ? 0 : Fn * nx + tx;
-        by[s] = brk ? 0 : Fn * ny + ty;
-        bz[s] = brk ? 0 : Fn * nz + tz;
-        nFn[s] = brk ? nFn[s] : Fn;
-        if (SHEAR) {
-            FsX[s] = brk ? FsX[s] : tx;
-            FsY[s] = brk ? FsY[s] : ty;
-            FsZ[s] = brk ? FsZ[s] : tz;
+    const int W = h->W;
+    const size_t base = (size_t)i * W;
+    const md__self me = md__self_of(h, i);
+    int s = 0;
+    memset(acc, 0, sizeof *acc);
+    while (s < W && h->nBall[base + s] < i) s++;
+    for (; s < W; s++) {
+        const size_t a = base + s;
+        const int j = h->nBall[a];
+        md__slot_new o;
+        if (!md__law(h, &me, a, 1, &o, acc, BOND, SHEAR, CLUMP, MOVED) && md__slot_idle(h, a, SHEAR)) continue;
+        md__slot_store(h, a, &o, 1, BOND, SHEAR);
+        if (j < h->mNum) {
+            const size_t jb = (size_t)j * W;
+            const int t = h->nMirror ? h->nMirror[a] : md__lower_bound(h->nBall + jb, W, i);
+            md__slot_store(h, jb + t, &o, -1, BOND, SHEAR);
         }
     }
 }
 
-MD__INLINE void md__row_fast(md_model *m, int i, md__row_acc *acc, md_real *MD_RESTRICT buf,
-                             const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
+/* Fast kernel, second half: row i's contact force, its slots summed in slot
+   order (the reference kernel's additions, in its order) */
+MD__INLINE void md__row_sum(const md__hot *h, int i, md__row_acc *acc, const int SHEAR)
 {
-    const int W = m->nCol;
+    const int W = h->W;
     const size_t base = (size_t)i * W;
-    const md_real *bx = buf, *by = buf + W, *bz = buf + 2 * W, *bh = buf + 3 * W, *bw = buf + 4 * W, *bk = buf + 5 * W;
-    const md_real *nFn = m->nFn + base;
-    const unsigned char *bF = BOND ? m->bFilter + base : NULL;
-    md__row_self self;
-    md_real fx = 0, fy = 0, fz = 0, hf = 0, wk = 0;
+    md_real fx = 0, fy = 0, fz = 0;
     int s;
-    self.x = m->aX[i]; self.y = m->aY[i]; self.z = m->aZ[i]; self.r = m->aR[i];
-    self.kn = m->aKN[i]; self.ks = m->aKS[i]; self.mu = m->aMUp[i];
-    self.bf = m->aBF[i]; self.fs0 = m->aFS0[i];
-    self.dx = m->aDX[i]; self.dy = m->aDY[i]; self.dz = m->aDZ[i];
-    self.mx = m->aMX[i]; self.my = m->aMY[i]; self.mz = m->aMZ[i];
-    self.dSide = (md_real)m->dSide; self.mNum = m->mNum;
-    md__phase_a(W, self, m->nBall + base, m->aX, m->aY, m->aZ, m->aR, m->aKN, m->aKS, m->aMUp,
-                m->aBF, m->aFS0, m->aDX, m->aDY, m->aDZ, m->aMX, m->aMY, m->aMZ,
-                BOND ? bF : NULL, BOND ? m->nBondRate + base : NULL, CLUMP ? m->nClump + base : NULL,
-                m->nFn + base, SHEAR ? m->nFsX + base : NULL, SHEAR ? m->nFsY + base : NULL,
-                SHEAR ? m->nFsZ + base : NULL, buf, BOND, SHEAR, CLUMP, MOVED);
-    /* phase B: sums in slot order, filters, breaking slots */
-    memset(acc, 0, sizeof *acc);
     for (s = 0; s < W; s++) {
-        if (BOND && bk[s] != 0) {
-            md__row_acc one;
-            memset(&one, 0, sizeof one);
-            md__slot_ref(m, i, base + s, &one, BOND, SHEAR, CLUMP, MOVED);
-            fx += one.fx; fy += one.fy; fz += one.fz;
-            acc->heat_tensile += one.heat_tensile;
-            acc->heat_shear += one.heat_shear;
-            hf += one.heat_friction;
-            wk += one.work;
-            acc->events += one.events;
-            continue;
+        const size_t a = base + s;
+        if (SHEAR) {
+            fx += h->nFnX[a] + h->nFsX[a];
+            fy += h->nFnY[a] + h->nFsY[a];
+            fz += h->nFnZ[a] + h->nFsZ[a];
+        } else {
+            fx += h->nFnX[a]; fy += h->nFnY[a]; fz += h->nFnZ[a];
         }
-        fx += bx[s]; fy += by[s]; fz += bz[s];
-        if (SHEAR) hf += bh[s];
-        if (MOVED) wk += bw[s];
-        m->cFilter[base + s] = (unsigned char)(nFn[s] < 0);
-        m->tFilter[base + s] = (unsigned char)(BOND && bF[s] && nFn[s] > 0);
     }
     acc->fx = fx; acc->fy = fy; acc->fz = fz;
-    acc->heat_friction = hf; acc->work = wk;
 }
 
 /* ==========================================================================
    9. Stepping: damping, velocity Verlet, time step, balance
    ========================================================================== */
-/* End of row i's step: damping with the velocity at the start of the step,
-   new acceleration, the second half of the velocity update, fixed DOF, and
-   the element's energy accounts. */
-MD__INLINE void md__row_finish(md_model *m, int i, const md__row_acc *acc, const md_real dt,
-                               const int DAMP, const int ENERGY, const int MOVED)
+/* the heats and move work row i owns, into its element's accounts */
+MD__INLINE void md__row_book(md_model *m, int i, const md__row_acc *acc, const int MOVED)
 {
-    const md_real im = m->mM[i] > 0 ? 1 / m->mM[i] : 0;
-    const unsigned char fix = m->mFix[i];
-    md_real vfx = 0, vfy = 0, vfz = 0, ax, ay, az;
-    if (DAMP) {
-        vfx = -m->mVis[i] * m->mVX[i]; vfy = -m->mVis[i] * m->mVY[i]; vfz = -m->mVis[i] * m->mVZ[i];
-        if (ENERGY) /* trapezoid of the damping force over the integrated displacement */
-            m->mHeat[MD_HEAT_VISCOUS][i] -= (md_real)0.5 *
-                ((m->mVFX[i] + vfx) * (m->aDX[i] - m->aMX[i]) + (m->mVFY[i] + vfy) * (m->aDY[i] - m->aMY[i]) +
-                 (m->mVFZ[i] + vfz) * (m->aDZ[i] - m->aMZ[i]));
-        m->mVFX[i] = vfx; m->mVFY[i] = vfy; m->mVFZ[i] = vfz;
-    }
-    ax = (acc->fx + vfx + m->mGX[i]) * im;
-    ay = (acc->fy + vfy + m->mGY[i]) * im;
-    az = (acc->fz + vfz + m->mGZ[i]) * im;
-    if (fix & 1) ax = 0;
-    if (fix & 2) ay = 0;
-    if (fix & 4) az = 0;
-    m->mVX[i] = (fix & 1) ? 0 : m->mVX[i] + (md_real)0.5 * dt * (m->mAX[i] + ax);
-    m->mVY[i] = (fix & 2) ? 0 : m->mVY[i] + (md_real)0.5 * dt * (m->mAY[i] + ay);
-    m->mVZ[i] = (fix & 4) ? 0 : m->mVZ[i] + (md_real)0.5 * dt * (m->mAZ[i] + az);
-    m->mAX[i] = ax; m->mAY[i] = ay; m->mAZ[i] = az;
-    if (ENERGY) {
+    if (m->track_energy) {
         m->mHeat[MD_HEAT_FRICTION][i] += acc->heat_friction;
         m->mHeat[MD_HEAT_TENSILE][i] += acc->heat_tensile;
         m->mHeat[MD_HEAT_SHEAR][i] += acc->heat_shear;
@@ -1987,72 +1998,141 @@ MD__INLINE void md__row_finish(md_model *m, int i, const md__row_acc *acc, const
     if (acc->events) m->rowEvent[i] = 1;
 }
 
-/* bytes of row buffer per thread for the fast kernel (6 reals a slot,
-   rounded to a cache line); md__ensure_scratch makes room for all threads */
-static size_t md__kernel_scratch(const md_model *m)
+/* End of row i's step from its contact force f: damping with the velocity at
+   the start of the step (and its heat), new acceleration, the second half of
+   the velocity update, fixed DOF. */
+MD__INLINE void md__row_finish(md_model *m, int i, const md__row_acc *f, const md_real dt, const int damp)
 {
-    return ((size_t)6 * m->nCol * sizeof(md_real) + 63) / 64 * 64;
-}
-
-static md_result md__ensure_scratch(md_model *m)
-{
-    size_t need = md__kernel_scratch(m) * (size_t)md__thread_count();
-    unsigned char *p;
-    if (need <= m->capScratch) return MD_OK;
-    p = (unsigned char *)MD_REALLOC(m->rowScratch, need);
-    if (!p) return MD_ERR_NOMEM;
-    m->rowScratch = p;
-    m->capScratch = need;
-    return MD_OK;
-}
-
-/* The force pass over all rows, one loop per feature combination. Returns
-   the number of rows with a broken bond. */
-#define MD__FORCE_LOOP(B, S, C, M)                                                  \
-    MD__OMP_FOR_SUM(events)                                                         \
-    for (i = 0; i < m->mNum; i++) {                                                 \
-        md__row_acc acc;                                                            \
-        md_real *buf = (md_real *)(m->rowScratch + per * (size_t)md__thread_id());  \
-        if (ref) md__row_ref(m, i, &acc, B, S, C, M);                               \
-        else md__row_fast(m, i, &acc, buf, B, S, C, M);                             \
-        if (damp) {                                                                 \
-            if (energy) md__row_finish(m, i, &acc, dt, 1, 1, M);                    \
-            else md__row_finish(m, i, &acc, dt, 1, 0, M);                           \
-        } else {                                                                    \
-            if (energy) md__row_finish(m, i, &acc, dt, 0, 1, M);                    \
-            else md__row_finish(m, i, &acc, dt, 0, 0, M);                           \
-        }                                                                           \
-        events += acc.events;                                                       \
+    const md_real im = m->mM[i] > 0 ? 1 / m->mM[i] : 0;
+    const unsigned char fix = m->mFix[i];
+    md_real vfx = 0, vfy = 0, vfz = 0, ax, ay, az;
+    if (damp) {
+        vfx = -m->mVis[i] * m->mVX[i]; vfy = -m->mVis[i] * m->mVY[i]; vfz = -m->mVis[i] * m->mVZ[i];
+        if (m->track_energy) /* trapezoid of the damping force over the integrated displacement */
+            m->mHeat[MD_HEAT_VISCOUS][i] -= (md_real)0.5 *
+                ((m->mVFX[i] + vfx) * (m->aDX[i] - m->aMX[i]) + (m->mVFY[i] + vfy) * (m->aDY[i] - m->aMY[i]) +
+                 (m->mVFZ[i] + vfz) * (m->aDZ[i] - m->aMZ[i]));
+        m->mVFX[i] = vfx; m->mVFY[i] = vfy; m->mVFZ[i] = vfz;
     }
+    ax = (f->fx + vfx + m->mGX[i]) * im;
+    ay = (f->fy + vfy + m->mGY[i]) * im;
+    az = (f->fz + vfz + m->mGZ[i]) * im;
+    if (fix & 1) ax = 0;
+    if (fix & 2) ay = 0;
+    if (fix & 4) az = 0;
+    m->mVX[i] = (fix & 1) ? 0 : m->mVX[i] + (md_real)0.5 * dt * (m->mAX[i] + ax);
+    m->mVY[i] = (fix & 2) ? 0 : m->mVY[i] + (md_real)0.5 * dt * (m->mAY[i] + ay);
+    m->mVZ[i] = (fix & 4) ? 0 : m->mVZ[i] + (md_real)0.5 * dt * (m->mAZ[i] + az);
+    m->mAX[i] = ax; m->mAY[i] = ay; m->mAZ[i] = az;
+}
 
-static int md__force_pass(md_model *m, int damp)
+static int md__team_size(void)
+{
+#ifdef _OPENMP
+    return omp_get_num_threads();
+#else
+    return 1;
+#endif
+}
+
+/* The fast force pass, per thread. Each thread takes a fixed block of rows
+   [k0, k1) (a static schedule written out, because the block's first row is
+   needed) and runs it in ascending order: row i computes the pairs it owns,
+   then, if all its lower neighbours lie in the block (done before it), sums
+   and finishes at once while the row is in cache. Rows with a neighbour in
+   an earlier block wait for the barrier (md__fast_waiting). Which rows wait
+   changes with the thread count; what they compute does not. */
+MD__INLINE int md__fast_own(md_model *m, const md__hot *h, int k0, int k1, const int damp,
+                            const int B, const int S, const int C, const int M)
 {
     const md_real dt = (md_real)m->dT;
-    const int energy = m->track_energy, moved = m->anyMoved;
-    const int variant = (m->bFilter ? 8 : 0) | (m->nFsX ? 4 : 0) | (m->nClump ? 2 : 0) | (moved ? 1 : 0);
-    const int ref = m->reference_kernel;
-    const size_t per = md__kernel_scratch(m);
     int i, events = 0;
-    switch (variant) {
-    case 0: MD__FORCE_LOOP(0, 0, 0, 0) break;
-    case 1: MD__FORCE_LOOP(0, 0, 0, 1) break;
-    case 2: MD__FORCE_LOOP(0, 0, 1, 0) break;
-    case 3: MD__FORCE_LOOP(0, 0, 1, 1) break;
-    case 4: MD__FORCE_LOOP(0, 1, 0, 0) break;
-    case 5: MD__FORCE_LOOP(0, 1, 0, 1) break;
-    case 6: MD__FORCE_LOOP(0, 1, 1, 0) break;
-    case 7: MD__FORCE_LOOP(0, 1, 1, 1) break;
-    case 8: MD__FORCE_LOOP(1, 0, 0, 0) break;
-    case 9: MD__FORCE_LOOP(1, 0, 0, 1) break;
-    case 10: MD__FORCE_LOOP(1, 0, 1, 0) break;
-    case 11: MD__FORCE_LOOP(1, 0, 1, 1) break;
-    case 12: MD__FORCE_LOOP(1, 1, 0, 0) break;
-    case 13: MD__FORCE_LOOP(1, 1, 0, 1) break;
-    case 14: MD__FORCE_LOOP(1, 1, 1, 0) break;
-    default: MD__FORCE_LOOP(1, 1, 1, 1) break;
+    for (i = k0; i < k1; i++) {
+        md__row_acc acc;
+        md__row_pairs(h, i, &acc, B, S, C, M);
+        md__row_book(m, i, &acc, M);
+        events += acc.events;
+        if (h->nBall[(size_t)i * h->W] >= k0) {
+            md__row_sum(h, i, &acc, S);
+            md__row_finish(m, i, &acc, dt, damp);
+        }
     }
     return events;
 }
+
+MD__INLINE void md__fast_waiting(md_model *m, const md__hot *h, int k0, int k1, const int damp, const int S)
+{
+    const md_real dt = (md_real)m->dT;
+    int i;
+    for (i = k0; i < k1; i++)
+        if (h->nBall[(size_t)i * h->W] < k0) {
+            md__row_acc acc;
+            md__row_sum(h, i, &acc, S);
+            md__row_finish(m, i, &acc, dt, damp);
+        }
+}
+
+/* the reference pass: rows independent, each computes all of its slots */
+MD__INLINE int md__ref_row(md_model *m, int i, const int damp,
+                           const int B, const int S, const int C, const int M)
+{
+    const md__hot h = md__hot_of(m);
+    md__row_acc acc;
+    md__row_ref(&h, i, &acc, B, S, C, M);
+    md__row_book(m, i, &acc, M);
+    md__row_finish(m, i, &acc, (md_real)m->dT, damp);
+    return acc.events;
+}
+
+/* One instance of each pass per feature combination. These are macros, not
+   functions, because OpenMP outlines a parallel region before inlining: the
+   flags must be literals inside the region to specialise its code. */
+#ifdef _OPENMP
+#define MD__OMP_PARALLEL_SUM(v) MD__PRAGMA(omp parallel reduction(+ : v))
+#define MD__OMP_BARRIER MD__PRAGMA(omp barrier)
+#else
+#define MD__OMP_PARALLEL_SUM(v)
+#define MD__OMP_BARRIER
+#endif
+#define MD__FORCE_CASE(k, B, S, C, M)                                                        \
+    case k:                                                                                  \
+        if (ref) {                                                                           \
+            MD__OMP_FOR_SUM(events)                                                          \
+            for (i = 0; i < m->mNum; i++) events += md__ref_row(m, i, damp, B, S, C, M);     \
+        } else {                                                                             \
+            MD__OMP_PARALLEL_SUM(events)                                                     \
+            {                                                                                \
+                const md__hot h = md__hot_of(m); /* per thread: a local, never aliased */    \
+                const int T = md__team_size(), t = md__thread_id();                          \
+                const int k0 = (int)((int64_t)h.mNum * t / T);                               \
+                const int k1 = (int)((int64_t)h.mNum * (t + 1) / T);                         \
+                events += md__fast_own(m, &h, k0, k1, damp, B, S, C, M);                     \
+                MD__OMP_BARRIER                                                              \
+                md__fast_waiting(m, &h, k0, k1, damp, S);                                    \
+            }                                                                                \
+        }                                                                                    \
+        break;
+
+/* the force pass over all rows; returns the number of slots whose bond broke */
+static int md__force_pass(md_model *m, int damp)
+{
+    const int variant = (m->bFilter ? 8 : 0) | (m->nFsX ? 4 : 0) | (m->nClump ? 2 : 0) | (m->anyMoved ? 1 : 0);
+    const int ref = m->reference_kernel;
+    int i, events = 0;
+    switch (variant) {
+    MD__FORCE_CASE(0, 0, 0, 0, 0) MD__FORCE_CASE(1, 0, 0, 0, 1)
+    MD__FORCE_CASE(2, 0, 0, 1, 0) MD__FORCE_CASE(3, 0, 0, 1, 1)
+    MD__FORCE_CASE(4, 0, 1, 0, 0) MD__FORCE_CASE(5, 0, 1, 0, 1)
+    MD__FORCE_CASE(6, 0, 1, 1, 0) MD__FORCE_CASE(7, 0, 1, 1, 1)
+    MD__FORCE_CASE(8, 1, 0, 0, 0) MD__FORCE_CASE(9, 1, 0, 0, 1)
+    MD__FORCE_CASE(10, 1, 0, 1, 0) MD__FORCE_CASE(11, 1, 0, 1, 1)
+    MD__FORCE_CASE(12, 1, 1, 0, 0) MD__FORCE_CASE(13, 1, 1, 0, 1)
+    MD__FORCE_CASE(14, 1, 1, 1, 0) MD__FORCE_CASE(15, 1, 1, 1, 1)
+    default: break;
+    }
+    return events;
+}
+#undef MD__FORCE_CASE
 
 /* first half of velocity Verlet: x += v dt + a dt^2 / 2 for free DOF; returns
    the largest squared displacement since the last neighbour build */
@@ -2107,13 +2187,13 @@ MD_API md_result md_step(md_model *m, int64_t n)
         return md__fail(m, MD_ERR_STATE, "md_step: time step dT = %g; set it (md_set_standard_dt)", m->dT);
     if (!(m->dSide > 0) && m->mNum > 0)
         return md__fail(m, MD_ERR_STATE, "md_step: search margin dSide = %g must be > 0", m->dSide);
-    if ((r = md__ensure_rows(m)) != MD_OK || (r = md__ensure_scratch(m)) != MD_OK)
+    if ((r = md__ensure_rows(m)) != MD_OK)
         return md__fail(m, r, "md_step: out of memory building nBall");
     for (i = 0; i < m->mNum && !damp; i++) damp = m->mVis[i] != 0;
     for (k = 0; k < n; k++) {
         md_real maxd2 = md__position_pass(m);
         if (m->rebuild_every_step || 4 * maxd2 > (md_real)(m->dSide * m->dSide)) {
-            if ((r = md__rebuild(m)) != MD_OK || (r = md__ensure_scratch(m)) != MD_OK)
+            if ((r = md__rebuild(m)) != MD_OK)
                 return md__fail(m, r, "md_step: out of memory rebuilding nBall");
         }
         if (md__force_pass(m, damp) > 0 && md__log_cracks(m) != MD_OK)
@@ -2194,9 +2274,10 @@ static double md__slot_elastic(const md_model *m, int i, size_t s)
     int j = m->nBall[s];
     double kn = m->aKN[i] * (double)m->aKN[j], kns = m->aKN[i] + (double)m->aKN[j];
     double ks = m->aKS[i] * (double)m->aKS[j], kss = m->aKS[i] + (double)m->aKS[j];
-    double Kn = kns > 0 ? kn / kns : 0, Ks = kss > 0 ? ks / kss : 0, e = 0, fn = m->nFn[s];
+    double Kn = kns > 0 ? kn / kns : 0, Ks = kss > 0 ? ks / kss : 0, e = 0;
+    double fx = m->nFnX[s], fy = m->nFnY[s], fz = m->nFnZ[s];
     if (j == m->aNum - 1) return 0;
-    if (Kn > 0) e += 0.5 * fn * fn / Kn;
+    if (Kn > 0) e += 0.5 * (fx * fx + fy * fy + fz * fz) / Kn;
     if (m->nFsX && Ks > 0) {
         double x = m->nFsX[s], y = m->nFsY[s], z = m->nFsZ[s];
         e += 0.5 * (x * x + y * y + z * z) / Ks;
@@ -2261,10 +2342,7 @@ MD_API md_result md_energy(const md_model *m, md_energies *out)
 MD_API void md_slot_force(const md_model *m, int i, int s, md_real f[3])
 {
     size_t a = (size_t)i * m->nCol + s;
-    int j = m->nBall[a];
-    md_real dx = m->aX[j] - m->aX[i], dy = m->aY[j] - m->aY[i], dz = m->aZ[j] - m->aZ[i];
-    md_real L = sqrt(dx * dx + dy * dy + dz * dz), inv = L > 0 ? 1 / L : 0;
-    f[0] = m->nFn[a] * dx * inv; f[1] = m->nFn[a] * dy * inv; f[2] = m->nFn[a] * dz * inv;
+    f[0] = m->nFnX[a]; f[1] = m->nFnY[a]; f[2] = m->nFnZ[a];
     if (m->nFsX) { f[0] += m->nFsX[a]; f[1] += m->nFsY[a]; f[2] += m->nFsZ[a]; }
 }
 

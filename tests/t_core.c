@@ -91,8 +91,8 @@ static void test_linear_impact(void)
         m.dT = tc / 200; /* 200 steps per contact */
         for (s = 0; s < 400000 && t_out < 0; s++) {
             md_step(&m, 1);
-            if (t_in < 0 && m.nFn[0] < 0) t_in = m.time;
-            if (t_in >= 0 && m.nFn[0] == 0) t_out = m.time;
+            if (t_in < 0 && m.cFilter[0]) t_in = m.time;
+            if (t_in >= 0 && !m.cFilter[0]) t_out = m.time;
         }
         e = (m.mVX[1] - m.mVX[0]) / v0;
         CHECK(fabs(e - 1) <= 1e-4, "speed %g: restitution %.8f", v0, e);
