@@ -267,7 +267,8 @@ typedef struct md_model {
     md_real *mVis;              /* viscous damping coefficient, N s/m (rw) */
     md_real *mVX, *mVY, *mVZ;   /* velocity, m/s (rw) */
     md_real *mAX, *mAY, *mAZ;   /* acceleration of the last step, m/s^2 */
-    md_real *mVFX, *mVFY, *mVFZ;/* damping force of the last step, N */
+    md_real *mVFX, *mVFY, *mVFZ;/* damping force of the last step, N (NULL
+                                   until a step runs with damping) */
     md_real *mGX, *mGY, *mGZ;   /* body force, N (mGZ = -m g) (rw) */
     unsigned char *mFix;        /* fixed DOF bits: 1 X, 2 Y, 4 Z (FixXId..) */
     /* energy accumulators per active element (track_energy), J */
@@ -330,6 +331,9 @@ typedef struct md_model {
 MD_API md_result md_model_init(md_model *m, const md_model_desc *desc);
 MD_API void md_model_free(md_model *m);
 MD_API const char *md_last_error(const md_model *m);
+/* bytes the model holds in its own allocations: every array at its allocated
+   capacity, grid, scratch, materials and crack log (not the md_model itself) */
+MD_API size_t md_memory_bytes(const md_model *m);
 
 /* materials table: the model keeps a copy; *id gets its index */
 MD_API md_result md_add_material(md_model *m, const md_material *mat, int *id);
@@ -663,7 +667,7 @@ static int md__m_fields(md_model *m, md__field *f)
     MD__F(f, mM); MD__F(f, mVis);
     MD__F(f, mVX); MD__F(f, mVY); MD__F(f, mVZ);
     MD__F(f, mAX); MD__F(f, mAY); MD__F(f, mAZ);
-    MD__F(f, mVFX); MD__F(f, mVFY); MD__F(f, mVFZ);
+    if (m->mVFX) { MD__F(f, mVFX); MD__F(f, mVFY); MD__F(f, mVFZ); } /* only with damping */
     MD__F(f, mGX); MD__F(f, mGY); MD__F(f, mGZ);
     MD__F(f, mFix); MD__F(f, rowEvent);
     if (m->track_energy) {
@@ -704,19 +708,28 @@ MD_API md_model_desc md_default_model_desc(void)
     return d;
 }
 
-/* grow every array of a table to hold cap entries (slots: cap rows) */
-static md_result md__grow_fields(md__field *f, int n, size_t old_count, size_t cap)
+/* grow every array of a table to hold cap entries (slots: cap rows). The new
+   entries are not cleared: whoever takes them fills them, and untouched
+   capacity costs no resident memory. */
+static md_result md__grow_fields(md__field *f, int n, size_t cap)
 {
     int k;
     for (k = 0; k < n; k++) {
         void *p = md__fget(f[k]), *q;
         if (!p) continue;
         q = MD_REALLOC(p, cap * f[k].size > 0 ? cap * f[k].size : 1);
-        if (!q) return MD_ERR_NOMEM;
-        if (cap > old_count) memset((char *)q + old_count * f[k].size, 0, (cap - old_count) * f[k].size);
+        if (!q) return MD_ERR_NOMEM; /* those done so far are only larger */
         md__fset(f[k], q);
     }
     return MD_OK;
+}
+
+/* capacity for need entries: exact for one large addition, an eighth more
+   than before for many small ones (amortised growth, little slack) */
+static int md__grow_cap(int cap, int need)
+{
+    int more = cap + cap / 8 + 16;
+    return need > more ? need : more;
 }
 
 static md_result md__reserve_a(md_model *m, int need)
@@ -725,11 +738,27 @@ static md_result md__reserve_a(md_model *m, int need)
     int n, cap;
     md_result r;
     if (need <= m->capA) return MD_OK;
-    cap = m->capA * 2 > need ? m->capA * 2 : need;
+    cap = md__grow_cap(m->capA, need);
     n = md__a_fields(m, f);
-    r = md__grow_fields(f, n, (size_t)m->capA, (size_t)cap);
+    r = md__grow_fields(f, n, (size_t)cap);
     if (r != MD_OK) return r;
     m->capA = cap;
+    return MD_OK;
+}
+
+/* room for need active elements: their arrays and rows of the slot arrays */
+static md_result md__reserve_m(md_model *m, int need)
+{
+    md__field f[MD__MAX_FIELDS];
+    int n, cap;
+    md_result r;
+    if (need <= m->capM) return MD_OK;
+    cap = md__grow_cap(m->capM, need);
+    n = md__m_fields(m, f);
+    if ((r = md__grow_fields(f, n, (size_t)cap)) != MD_OK) return r;
+    n = md__slot_fields(m, f, 0);
+    if ((r = md__grow_fields(f, n, (size_t)cap * m->nCol)) != MD_OK) return r;
+    m->capM = cap;
     return MD_OK;
 }
 
@@ -829,6 +858,25 @@ MD_API void md_model_free(md_model *m)
     }
 }
 
+MD_API size_t md_memory_bytes(const md_model *m)
+{
+    md__field f[MD__MAX_FIELDS];
+    md_model *w = (md_model *)m; /* the tables take addresses only; nothing is written */
+    size_t b = 0;
+    int n, k;
+    if (!m) return 0;
+    n = md__a_fields(w, f);
+    for (k = 0; k < n; k++) b += (size_t)m->capA * f[k].size;
+    n = md__m_fields(w, f);
+    for (k = 0; k < n; k++) b += (size_t)m->capM * f[k].size;
+    n = md__slot_fields(w, f, 0);
+    for (k = 0; k < n; k++) b += (size_t)m->capM * m->nCol * f[k].size;
+    if (m->nMirror) b += (size_t)m->mNum * m->nCol;
+    b += m->capGrid * sizeof(int) + m->capGridE * 2 * sizeof(int) + m->capScratch;
+    b += (size_t)m->nMat * sizeof(md_material) + (size_t)m->capCrack * sizeof(md_crack);
+    return b;
+}
+
 MD_API md_result md_add_material(md_model *m, const md_material *mat, int *id)
 {
     md_material t, *p;
@@ -872,7 +920,7 @@ static void md__init_active(md_model *m, int i)
     m->mVis[i] = (md_real)(m->damping_rate * 2.0 * sqrt(mass * sqrt(kn * kn + ks * ks)));
     m->mVX[i] = m->mVY[i] = m->mVZ[i] = 0;
     m->mAX[i] = m->mAY[i] = m->mAZ[i] = 0;
-    m->mVFX[i] = m->mVFY[i] = m->mVFZ[i] = 0;
+    if (m->mVFX) m->mVFX[i] = m->mVFY[i] = m->mVFZ[i] = 0;
     m->mGX[i] = m->mGY[i] = 0;
     m->mGZ[i] = (md_real)(-mass * m->gravity);
     m->mFix[i] = (unsigned char)(m->dims == 2 ? 2 : 0);
@@ -1084,7 +1132,22 @@ MD_API md_result md_add_elements(md_model *m, const md_obj *obj, int mat_id,
         for (s = 0; s < ns; s++)
             if (m->nBall[s] == vOld) m->nBall[s] = m->aNum - 1;
     }
-    if (kind == MD_MODEL) {
+    if (kind == MD_MODEL && mOld == vOld) {
+        /* no walls yet: the new elements already hold the ids mOld.., so they
+           join the actives in place, without renumbering (no second copy) */
+        size_t s;
+        if (md__reserve_m(m, mOld + n) != MD_OK) {
+            for (s = 0; m->nBall && s < (size_t)mOld * m->nCol; s++)
+                if (m->nBall[s] == m->aNum - 1) m->nBall[s] = vOld;
+            m->aNum = aOld;
+            md__update_virtual(m);
+            return md__fail(m, MD_ERR_NOMEM, "md_add_elements: out of memory");
+        }
+        m->mNum = mOld + n;
+        for (e = mOld; e < m->mNum; e++) md__init_active(m, e);
+        for (s = (size_t)mOld * m->nCol; m->nBall && s < (size_t)m->mNum * m->nCol; s++) md__slot_clear(m, s);
+        first = mOld;
+    } else if (kind == MD_MODEL) {
         int *old2new = (int *)md__alloc((size_t)m->aNum, sizeof(int));
         if (!old2new) r = MD_ERR_NOMEM;
         else {
@@ -1369,7 +1432,7 @@ MD__INLINE int md__slot_kept(const md_model *m, size_t s)
 /* count of row i after a rebuild: grid candidates + kept slots out of range */
 static int md__row_count(const md_model *m, int i)
 {
-    int n = md__row_candidates(m, i, NULL, 0), s, W = m->nCol;
+    int n = md__row_candidates(m, i, NULL, 0), s, W = m->nBall ? m->nCol : 0;
     for (s = 0; s < W; s++) {
         size_t a = (size_t)i * W + s;
         int j = m->nBall[a];
@@ -1500,12 +1563,12 @@ static md_result md__mirror_build(md_model *m)
 {
     const int W = m->nCol;
     const size_t n = (size_t)m->mNum * W;
+    unsigned char *p;
     int i;
-    MD_FREE(m->nMirror);
-    m->nMirror = NULL;
-    if (W > 255 || m->mNum == 0) return MD_OK;
-    m->nMirror = (unsigned char *)md__alloc(n, 1);
-    if (!m->nMirror) return MD_ERR_NOMEM;
+    if (W > 255 || n == 0) { MD_FREE(m->nMirror); m->nMirror = NULL; return MD_OK; }
+    p = (unsigned char *)MD_REALLOC(m->nMirror, n);
+    if (!p) { MD_FREE(m->nMirror); m->nMirror = NULL; return MD_ERR_NOMEM; }
+    m->nMirror = p;
     MD__OMP_FOR
     for (i = 0; i < m->mNum; i++) {
         int s;
@@ -1525,7 +1588,6 @@ static md_result md__rebuild(md_model *m)
     size_t per, rec = 0;
     md_result r;
     if (m->mNum > 0) {
-        if ((r = md__ensure_slots(m)) != MD_OK) return r;
         if ((r = md__grid_build(m)) != MD_OK) return r;
         MD__OMP_FOR_MAX(maxc)
         for (i = 0; i < m->mNum; i++) {
@@ -1533,6 +1595,8 @@ static md_result md__rebuild(md_model *m)
             if (c > maxc) maxc = c;
         }
         if (maxc < 1) maxc = 1;
+        if (!m->nBall) m->nCol = maxc; /* first build: allocate at the final width */
+        if ((r = md__ensure_slots(m)) != MD_OK) return r;
         if (maxc > m->nCol && (r = md__restride(m, maxc)) != MD_OK) return r;
         nf = md__slot_fields(m, f, 0);
         for (i = 0; i < nf; i++) rec += f[i].size;
@@ -1888,12 +1952,21 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
     return act;
 }
 
-/* was the slot's stored state all zero? (then so is its mirror's) */
+/* was the slot's stored state all zero (then so is its mirror's)? The bits
+   are or-ed, so the test is one branch; the shift drops the sign of -0. */
+MD__INLINE uint64_t md__bits(md_real x)
+{
+    double d = (double)x;
+    uint64_t u;
+    memcpy(&u, &d, sizeof u);
+    return u;
+}
+
 MD__INLINE int md__slot_idle(const md__hot *h, size_t a, const int SHEAR)
 {
-    int z = h->nFnX[a] == 0 && h->nFnY[a] == 0 && h->nFnZ[a] == 0;
-    if (SHEAR) z = z && h->nFsX[a] == 0 && h->nFsY[a] == 0 && h->nFsZ[a] == 0;
-    return z;
+    uint64_t u = md__bits(h->nFnX[a]) | md__bits(h->nFnY[a]) | md__bits(h->nFnZ[a]);
+    if (SHEAR) u |= md__bits(h->nFsX[a]) | md__bits(h->nFsY[a]) | md__bits(h->nFsZ[a]);
+    return (u << 1) == 0;
 }
 
 /* store the new state in slot a, as seen from the row element (sg = 1) or
@@ -1944,10 +2017,9 @@ MD__INLINE void md__row_pairs(const md__hot *h, int i, md__row_acc *acc,
     const int W = h->W;
     const size_t base = (size_t)i * W;
     const md__self me = md__self_of(h, i);
-    int s = 0;
+    int s;
     memset(acc, 0, sizeof *acc);
-    while (s < W && h->nBall[base + s] < i) s++;
-    for (; s < W; s++) {
+    for (s = md__lower_bound(h->nBall + base, W, i); s < W; s++) {
         const size_t a = base + s;
         const int j = h->nBall[a];
         md__slot_new o;
@@ -2167,6 +2239,19 @@ static md_real md__position_pass(md_model *m)
     return maxd2;
 }
 
+/* the damping force arrays, at the first step with damping (a scene without
+   damping saves 24 bytes per element); no damping before means zero force */
+static md_result md__alloc_damping(md_model *m)
+{
+    md_real *p[3];
+    int k;
+    for (k = 0; k < 3; k++) p[k] = (md_real *)md__alloc((size_t)m->capM, sizeof(md_real));
+    if (!p[0] || !p[1] || !p[2]) { for (k = 0; k < 3; k++) MD_FREE(p[k]); return MD_ERR_NOMEM; }
+    for (k = 0; k < 3; k++) memset(p[k], 0, (size_t)m->mNum * sizeof(md_real));
+    m->mVFX = p[0]; m->mVFY = p[1]; m->mVFZ = p[2];
+    return MD_OK;
+}
+
 static void md__clear_moves(md_model *m)
 {
     size_t n = (size_t)m->aNum * sizeof(md_real);
@@ -2190,6 +2275,8 @@ MD_API md_result md_step(md_model *m, int64_t n)
     if ((r = md__ensure_rows(m)) != MD_OK)
         return md__fail(m, r, "md_step: out of memory building nBall");
     for (i = 0; i < m->mNum && !damp; i++) damp = m->mVis[i] != 0;
+    if (damp && !m->mVFX && (r = md__alloc_damping(m)) != MD_OK)
+        return md__fail(m, r, "md_step: out of memory for the damping force arrays");
     for (k = 0; k < n; k++) {
         md_real maxd2 = md__position_pass(m);
         if (m->rebuild_every_step || 4 * maxd2 > (md_real)(m->dSide * m->dSide)) {

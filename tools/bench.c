@@ -110,7 +110,7 @@ int main(int argc, char **argv)
 #else
     threads = 1;
 #endif
-    if (csv) printf("scene,elements,threads,steps,seconds,element_steps_per_s,peak_rss_bytes\n");
+    if (csv) printf("scene,elements,threads,steps,seconds,element_steps_per_s,peak_rss_bytes,model_bytes\n");
     {
         md_model m;
         double t, med;
@@ -123,13 +123,14 @@ int main(int argc, char **argv)
                 qsort(sec, (size_t)repeat, sizeof sec[0], cmp_double);
                 med = sec[repeat / 2];
                 if (csv)
-                    printf("%s,%d,%d,%ld,%.4f,%.4e,%ld\n", scene, m.mNum, threads, steps, med,
-                           (double)m.mNum * steps / med, peak_rss_bytes());
+                    printf("%s,%d,%d,%ld,%.4f,%.4e,%ld,%lu\n", scene, m.mNum, threads, steps, med,
+                           (double)m.mNum * steps / med, peak_rss_bytes(), (unsigned long)md_memory_bytes(&m));
                 else
                     printf("%-6s elements %d threads %d steps %ld: %.3f s, %.3e element-steps/s, "
-                           "peak RSS %.1f MiB (%.0f B/element), row width %d, rebuilds %d\n",
+                           "peak RSS %.1f MiB (%.0f B/element), model %.0f B/element, row width %d, rebuilds %d\n",
                            scene, m.mNum, threads, steps, med, (double)m.mNum * steps / med,
-                           peak_rss_bytes() / 1048576.0, (double)peak_rss_bytes() / m.mNum, m.nCol, m.nRebuild);
+                           peak_rss_bytes() / 1048576.0, (double)peak_rss_bytes() / m.mNum,
+                           (double)md_memory_bytes(&m) / m.mNum, m.nCol, m.nRebuild);
             }
             md_model_free(&m);
         }
