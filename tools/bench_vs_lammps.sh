@@ -1,0 +1,78 @@
+#!/usr/bin/env bash
+# tools/bench_vs_lammps.sh - the shared block scene (../shared/bench/README.md)
+# with matdem.h and with LAMMPS, on this machine, in one script.
+#
+#   make bench                       (builds build/bench, then runs this)
+#   NX=20 STEPS=1000 RUNS=3 BIG=40 tools/bench_vs_lammps.sh
+#
+# Each run takes every variant once, in turn (ours 1 and 2 threads, LAMMPS 1
+# rank and, if mpirun exists, 2 ranks), so load from other processes falls on
+# all of them alike; the figure is the median over RUNS runs. Then one short
+# run at NX=BIG gives peak memory per element (process peak RSS, and the
+# model's own arrays from md_memory_bytes).
+#
+# Read the ratios with two differences in mind: LAMMPS also integrates
+# rotation (fix nve/sphere: torques, angular velocities), which MatDEM's model
+# has not; and our floor is one wall element under each bottom sphere, where
+# LAMMPS has a plane (fix wall/gran).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+NX=${NX:-20}
+STEPS=${STEPS:-1000}
+RUNS=${RUNS:-3}
+BIG=${BIG:-40}
+DECK=${DECK:-$(cd .. && pwd)/shared/bench/peers/lammps_block.in}
+BENCH=./build/bench
+LMP=${LMP:-lmp}
+
+[ -x "$BENCH" ] || make "$BENCH" >/dev/null
+have_lmp=0; command -v "$LMP" >/dev/null 2>&1 && [ -f "$DECK" ] && have_lmp=1
+have_mpi=0; [ $have_lmp = 1 ] && command -v mpirun >/dev/null 2>&1 && have_mpi=1
+[ $have_lmp = 1 ] || echo "note: no LAMMPS ($LMP) or no deck ($DECK): ours only" >&2
+
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+
+# element-steps/s of one run of ours (threads $1), from the CSV line
+ours() {
+    "$BENCH" --nx "$NX" --steps "$STEPS" --threads "$1" --repeat 1 --csv | awk -F, 'NR == 2 { print $6 }'
+}
+# element-steps/s of one LAMMPS run: N * steps / loop time
+lammps() {
+    local out
+    if [ "$1" = 1 ]; then
+        out=$(OMP_NUM_THREADS=1 "$LMP" -in "$DECK" -var NX "$NX" -var STEPS "$STEPS" -log none 2>&1)
+    else
+        out=$(OMP_NUM_THREADS=1 mpirun --allow-run-as-root -np "$1" "$LMP" -in "$DECK" -var NX "$NX" -var STEPS "$STEPS" -log none 2>&1)
+    fi
+    echo "$out" | awk '/^Loop time of/ { print $(NF - 1) * $(NF - 4) / $4; exit }'
+}
+
+for r in $(seq "$RUNS"); do
+    ours 1 >>"$tmp/ours1"
+    ours 2 >>"$tmp/ours2"
+    if [ $have_lmp = 1 ]; then lammps 1 >>"$tmp/lmp1"; fi
+    if [ $have_mpi = 1 ]; then lammps 2 >>"$tmp/lmp2"; fi
+done
+
+median() { [ -s "$1" ] && sort -g "$1" | awk '{ v[NR] = $1 } END { print v[int((NR + 1) / 2)] }' || echo 0; }
+o1=$(median "$tmp/ours1"); o2=$(median "$tmp/ours2")
+l1=$(median "$tmp/lmp1"); l2=$(median "$tmp/lmp2")
+
+mem=$("$BENCH" --nx "$BIG" --steps 20 --threads 1 --repeat 1 --csv | awk -F, 'NR == 2 { printf "%d %.0f %.0f", $2, $7 / $2, $8 / $2 }')
+read -r big_n big_rss big_model <<<"$mem"
+
+awk -v nx="$NX" -v steps="$STEPS" -v runs="$RUNS" -v o1="$o1" -v o2="$o2" -v l1="$l1" -v l2="$l2" \
+    -v bn="$big_n" -v br="$big_rss" -v bm="$big_model" -v bx="$BIG" 'BEGIN {
+    n = 4 * nx * nx * nx
+    printf "block NX=%d (%d spheres), %d steps, median of %d interleaved runs\n\n", nx, n, steps, runs
+    printf "| code | element-steps/s | vs LAMMPS 1 rank | vs own 1 thread/rank |\n|---|---|---|---|\n"
+    printf "| matdem.h, 1 thread | %.3g | %s | 1 |\n", o1, (l1 > 0 ? sprintf("%.2f", o1 / l1) : "-")
+    printf "| matdem.h, 2 threads | %.3g | %s | %.2f |\n", o2, (l1 > 0 ? sprintf("%.2f", o2 / l1) : "-"), o2 / o1
+    if (l1 > 0) printf "| LAMMPS, 1 rank | %.3g | 1 | 1 |\n", l1
+    if (l2 > 0) printf "| LAMMPS, 2 ranks (mpirun) | %.3g | %.2f | %.2f |\n", l2, l2 / l1, l2 / l1
+    if (l2 > 0) printf "\nmatdem.h 2 threads / LAMMPS 2 ranks: %.2f\n", o2 / l2
+    printf "\npeak memory at NX=%d (%d spheres): %d B/element peak RSS, %d B/element model arrays (md_memory_bytes)\n", bx, bn, br, bm
+    printf "\nLAMMPS also integrates rotation (nve/sphere), which the MatDEM model has not;\n"
+    printf "our floor is one wall element under each bottom sphere (LAMMPS: a wall/gran plane).\n"
+}'
