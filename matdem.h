@@ -1860,6 +1860,29 @@ typedef struct md__row_acc {
     int events;
 } md__row_acc;
 
+/* Heat of a bond breaking in this step: the energy it held at the start of
+   the step, plus the work done on it during the step (trapezoid of its old
+   force and the force it still transmits, over the full relative
+   displacement, explicit moves included), less the energy it keeps. The
+   integrator and the move work use the same trapezoid, so the budget closes
+   across cracks as it does in an ordinary step. */
+MD__INLINE md_real md__break_heat(const md__hot *h, const md__self *me, size_t a, int j, md_real Kn, md_real Ks,
+                                  md_real Fn, md_real nx, md_real ny, md_real nz,
+                                  md_real tx, md_real ty, md_real tz, const int SHEAR)
+{
+    const md_real fx0 = h->nFnX[a], fy0 = h->nFnY[a], fz0 = h->nFnZ[a];
+    const md_real sx0 = SHEAR ? h->nFsX[a] : 0, sy0 = SHEAR ? h->nFsY[a] : 0, sz0 = SHEAR ? h->nFsZ[a] : 0;
+    const md_real ux = h->aDX[j] - me->dx, uy = h->aDY[j] - me->dy, uz = h->aDZ[j] - me->dz;
+    md_real e_old = 0, e_new = 0, w;
+    if (Kn > 0) { e_old += (md_real)0.5 * (fx0 * fx0 + fy0 * fy0 + fz0 * fz0) / Kn; e_new += (md_real)0.5 * Fn * Fn / Kn; }
+    if (Ks > 0) {
+        e_old += (md_real)0.5 * (sx0 * sx0 + sy0 * sy0 + sz0 * sz0) / Ks;
+        e_new += (md_real)0.5 * (tx * tx + ty * ty + tz * tz) / Ks;
+    }
+    w = (md_real)0.5 * ((fx0 + sx0 + Fn * nx + tx) * ux + (fy0 + sy0 + Fn * ny + ty) * uy + (fz0 + sz0 + Fn * nz + tz) * uz);
+    return e_old + w - e_new;
+}
+
 /* The flags of the kernels are compile-time constants at every call, so each
    combination compiles to its own loop without the unused parts:
      BOND  bond arrays exist          SHEAR  tangential springs on
@@ -1908,24 +1931,28 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                 const md_real rate = h->nBondRate[a];
                 const md_real Fb = md__minr(me->bf, h->aBF[j]) * rate;
                 const md_real t2 = tx * tx + ty * ty + tz * tz;
-                if (Fn >= Fb || gap > h->dSide) { /* tensile crack: all stored energy to heat */
-                    if (OWN)
-                        acc->heat_tensile += (Kn > 0 ? (md_real)0.5 * Fn * Fn / Kn : 0) + (Ks > 0 ? (md_real)0.5 * t2 / Ks : 0);
+                if (Fn >= Fb || gap > h->dSide) { /* tensile crack: it lets go of everything */
                     Fn = 0; tx = ty = tz = 0;
                     brk = MD_CRACK_TENSILE;
                 } else if (SHEAR) {
                     const md_real fric = comp ? -md__minr(me->mu, h->aMUp[j]) * Fn : 0;
                     const md_real cap = md__minr(me->fs0, h->aFS0[j]) * rate + fric;
                     if (t2 > cap * cap) { /* shear crack: keeps only the frictional part */
-                        md_real keep = comp ? fric / sqrt(t2) : 0, e;
-                        e = Ks > 0 ? (md_real)0.5 * t2 * (1 - keep * keep) / Ks : 0;
-                        if (!comp) { e += Kn > 0 ? (md_real)0.5 * Fn * Fn / Kn : 0; Fn = 0; }
-                        if (OWN) acc->heat_shear += e;
+                        const md_real keep = comp ? fric / sqrt(t2) : 0;
+                        if (!comp) Fn = 0;
                         tx *= keep; ty *= keep; tz *= keep;
                         brk = MD_CRACK_SHEAR;
                     }
                 }
-                if (brk) { bonded = 0; acc->events++; }
+                if (brk) {
+                    bonded = 0;
+                    acc->events++;
+                    if (OWN) {
+                        const md_real e = md__break_heat(h, me, a, j, Kn, Ks, Fn, nx, ny, nz, tx, ty, tz, SHEAR);
+                        if (brk == MD_CRACK_TENSILE) acc->heat_tensile += e;
+                        else acc->heat_shear += e;
+                    }
+                }
             } else if (SHEAR) { /* Coulomb sliding (here comp holds) */
                 const md_real cap = -md__minr(me->mu, h->aMUp[j]) * Fn;
                 const md_real t2 = tx * tx + ty * ty + tz * tz;
@@ -1940,7 +1967,8 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
             }
         }
     }
-    if (MOVED && OWN) { /* work of explicit moves on the pair, trapezoid of old and new force on i */
+    if (MOVED && OWN) {
+        /* work of explicit moves on the pair: trapezoid of old and new force on i */
         const md_real mxr = h->aMX[j] - me->mx, myr = h->aMY[j] - me->my, mzr = h->aMZ[j] - me->mz;
         md_real gx = h->nFnX[a] + Fn * nx, gy = h->nFnY[a] + Fn * ny, gz = h->nFnZ[a] + Fn * nz;
         if (SHEAR) { gx += h->nFsX[a] + tx; gy += h->nFsY[a] + ty; gz += h->nFsZ[a] + tz; }

@@ -30,11 +30,13 @@ static const char *g_test = "";
           "%s: got %.10g, expected %.10g (rel tol %g)", what, (double)(a), (double)(b), (double)(tol))
 
 #include "t_core.c"
+#include "t_kernel.c"
 
 int main(void)
 {
     printf("matdem.h %s tests\n", MATDEM_VERSION_STRING);
     run_core_tests();
+    run_kernel_tests();
     printf("%d passed, %d failed\n", g_pass, g_fail);
     return g_fail ? 1 : 0;
 }
