@@ -6,6 +6,9 @@ WARN    = -Wall -Wextra -Wpedantic
 CFLAGS  ?= $(OPT) -std=c99 $(WARN)
 OMP     ?= -fopenmp
 LDLIBS  = -lm
+# tools (benchmarks) are built for speed; the speed figures need these flags
+# (sqrt without errno inlines; the library is correct without them)
+TOOLOPT ?= -O3 -march=native -fno-math-errno -fno-trapping-math
 B       = build
 
 EXAMPLES = $(patsubst examples/%.c,$(B)/%,$(wildcard examples/*.c))
@@ -24,7 +27,7 @@ $(B)/%: examples/%.c matdem.h | $(B)
 	$(CC) $(CFLAGS) $(OMP) -I. $< -o $@ $(LDLIBS)
 
 $(B)/%: tools/%.c matdem.h | $(B)
-	$(CC) $(CFLAGS) -O3 -march=native $(OMP) -I. $< -o $@ $(LDLIBS)
+	$(CC) $(CFLAGS) $(TOOLOPT) $(OMP) -I. $< -o $@ $(LDLIBS)
 
 test: $(B)/test_matdem
 	./$(B)/test_matdem

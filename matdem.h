@@ -24,6 +24,31 @@
      MD_MALLOC/MD_REALLOC/MD_FREE   the allocator (define all three or none)
      MATDEM_REFERENCE_KERNEL   use the plain reference contact kernel
 
+   Compiler flags and speed
+     The library is correct with any flags (contraction to FMA is switched off
+     inside it, so results do not depend on -ffp-contract). The speed figures
+     (tools/bench, tools/bench_vs_lammps.sh) are for
+         -O3 -march=native -fno-math-errno -fno-trapping-math
+     (-fno-math-errno lets sqrt inline; about 3% fewer instructions). Never
+     -ffast-math: it reorders sums and breaks the same-bits guarantees.
+
+   Kernels and threads
+     The fast kernel computes each pair once, in the row of its lower id (a
+     pair with a wall in the active's row), and writes the pair's slot and its
+     mirror slot (nMirror says where); each row then sums its slots in slot
+     order. The reference kernel (m->reference_kernel = 1) computes every slot
+     of every row on its own. Both apply one law with the same operations, so
+     they give the same bits; so do 1 and N threads, and rebuilding nBall
+     every step (m->rebuild_every_step = 1) or only when needed (tested in
+     tests/t_kernel.c). Heats of a pair and the work of explicit moves on it
+     are booked to the element that owns the pair: the lower id, or the
+     active of a pair with a wall.
+
+   Memory (tools/bench, block scene, row width 12): about 990 bytes per
+     element for the model's own arrays (md_memory_bytes), of which 660 are
+     the neighbour matrix; adding model elements before any wall copies
+     nothing, later additions and model <-> wall changes copy the arrays once.
+
    Ten lines
          md_model m;  md_model_init(&m, NULL);            // defaults
          md_material rock;  md_material_init(&rock, "rock",
@@ -47,8 +72,9 @@
      old -> new map. Ids taken before such a call are stale.
 
    Signs: tension positive. Xn = L - (Ri + Rj) > 0 is a gap (or bond stretch);
-     the normal force on the row element is nFn * n with n pointing to the
-     neighbour, so nFn > 0 pulls the two together. Gravity acts along -Z.
+     the normal force on the row element is the vector nFnX/nFnY/nFnZ, along
+     n (pointing to the neighbour) in tension, against it in compression.
+     Gravity acts along -Z.
 
    Errors: every call that can fail returns md_result (MD_OK = 0). On failure
      the model is unchanged and md_last_error(m) says what was wrong and where;
@@ -64,12 +90,17 @@
        digit (3.7e-5 -> 3e-5).
      - friction heat = work put into the shear spring minus its change of
        elastic energy, so the budget closes with sliding.
-     - heat of a breaking bond = the elastic energy the bond held at breaking.
-       A shear-broken bond in compression keeps the frictional part
-       mu|Fn| of its shear force; the step of breaking counts no sliding.
-     - the normal force is stored as the signed magnitude nFn (MatDEM stores
-       nFnX/nFnY/nFnZ); md_slot_force() gives the vector. This saves 16 bytes
-       per slot.
+     - heat of a breaking bond = the energy it held at the start of the step,
+       plus the work done on it during the step (trapezoid of its old force
+       and the force it still transmits), less the energy it keeps; so the
+       energy budget closes across cracks. A shear-broken bond in compression
+       keeps the frictional part mu|Fn| of its shear force; the step of
+       breaking counts no sliding.
+     - the normal force is stored as the vector nFnX/nFnY/nFnZ, as in MatDEM;
+       md_slot_force() gives normal + shear.
+     - heats and move work of a pair are booked to its lower id (the active
+       of a pair with a wall), so per-element accounts do not depend on the
+       thread count; totals are what they would be split half and half.
      - element scaling with radius R (reference R0 = d/2 of the material):
        aKN, aKS ~ R; aFS0 ~ R^2; aBF and mass ~ R^3; mVis ~ R^2 (MODEL.md 7).
      - a bonded pair is never dropped by a neighbour rebuild; when it has left
@@ -463,8 +494,9 @@ MD_API md_result md_element_stress(const md_model *m, md_real *out);
 #endif
 
 /* Floating point in the implementation: no fused multiply-add contraction,
-   so vectorised and scalar code give the same bits whatever the user's flags
-   (determinism), and sqrt without errno, so the row loops vectorise. */
+   so every slot's arithmetic gives the same bits wherever it runs, whatever
+   the user's flags (determinism). (no-math-errno here does not reach sqrt in
+   GCC 12, measured: build with -fno-math-errno for speed, see the manual.) */
 #if defined(__clang__)
 #pragma clang fp contract(off)
 #elif defined(__GNUC__)
