@@ -1844,6 +1844,7 @@ typedef struct md__hot {
     const unsigned char *nMirror;
     md_real *nFnX, *nFnY, *nFnZ, *nFsX, *nFsY, *nFsZ;
     unsigned char *cFilter, *tFilter, *bFilter, *nBreak;
+    md_real *fX, *fY, *fZ; /* mAX..: the fast kernel's force sums, see md_step */
     md_real dSide;
     int mNum, W;
 } md__hot;
@@ -1858,6 +1859,7 @@ MD__INLINE md__hot md__hot_of(md_model *m)
     h.nFnX = m->nFnX; h.nFnY = m->nFnY; h.nFnZ = m->nFnZ;
     h.nFsX = m->nFsX; h.nFsY = m->nFsY; h.nFsZ = m->nFsZ;
     h.cFilter = m->cFilter; h.tFilter = m->tFilter; h.bFilter = m->bFilter; h.nBreak = m->nBreak;
+    h.fX = m->mAX; h.fY = m->mAY; h.fZ = m->mAZ;
     h.dSide = (md_real)m->dSide; h.mNum = m->mNum; h.W = m->nCol;
     return h;
 }
@@ -2066,12 +2068,25 @@ MD__INLINE void md__row_ref(const md__hot *h, int i, md__row_acc *acc,
     }
 }
 
-/* Fast kernel, first half: the pairs row i owns (its slots with j > i, a
-   suffix of the ascending row), each written to slot (i, s) and to the
-   mirror slot (j, nMirror). No two rows write the same slot, so rows run in
-   parallel without locks. A slot that stays without force (a gap, before
-   and after) writes nothing. The row's force is summed later (md__row_sum). */
-MD__INLINE void md__row_pairs(const md__hot *h, int i, md__row_acc *acc,
+/* Does row j's force collect in fX[j] as its pairs are computed? Yes when
+   all of its lower neighbours are rows of the same block [k0, k1): they run
+   before j, in ascending order, so fX[j] receives their forces in slot order.
+   Otherwise (a neighbour in another thread's block) j is summed from its
+   slots after the barrier, and its pairs write its mirror slots at once. */
+MD__INLINE int md__direct(const md__hot *h, int j, int k0, int k1)
+{
+    return j < k1 && h->nBall[(size_t)j * h->W] >= k0;
+}
+
+/* Fast kernel: the pairs row i owns (its slots with j > i, a suffix of the
+   ascending row), written to slot (i, s). The force on i adds to acc, which
+   starts from fX[i] (what lower rows sent); the opposite force goes to fX[j],
+   or, for a j summed later, into the mirror slot (j, nMirror). Mirror slots
+   of direct rows are written once per md_step call (md__mirror_sync); a
+   breaking bond clears its mirror's bFilter at once, since a rebuild reads
+   it. No two rows write the same slot or sum. A slot that stays without
+   force (a gap, before and after) writes nothing and adds nothing. */
+MD__INLINE void md__row_pairs(const md__hot *h, int i, int k0, int k1, md__row_acc *acc,
                               const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
 {
     const int W = h->W;
@@ -2079,22 +2094,30 @@ MD__INLINE void md__row_pairs(const md__hot *h, int i, md__row_acc *acc,
     const md__self me = md__self_of(h, i);
     int s;
     memset(acc, 0, sizeof *acc);
+    acc->fx = h->fX[i]; acc->fy = h->fY[i]; acc->fz = h->fZ[i];
     for (s = md__lower_bound(h->nBall + base, W, i); s < W; s++) {
         const size_t a = base + s;
         const int j = h->nBall[a];
         md__slot_new o;
+        md_real cx, cy, cz;
         if (!md__law(h, &me, a, 1, &o, acc, BOND, SHEAR, CLUMP, MOVED) && md__slot_idle(h, a, SHEAR)) continue;
         md__slot_store(h, a, &o, 1, BOND, SHEAR);
+        cx = o.Fn * o.nx + o.tx; cy = o.Fn * o.ny + o.ty; cz = o.Fn * o.nz + o.tz;
+        acc->fx += cx; acc->fy += cy; acc->fz += cz;
         if (j < h->mNum) {
-            const size_t jb = (size_t)j * W;
-            const int t = h->nMirror ? h->nMirror[a] : md__lower_bound(h->nBall + jb, W, i);
-            md__slot_store(h, jb + t, &o, -1, BOND, SHEAR);
+            const int direct = md__direct(h, j, k0, k1);
+            if (direct) { h->fX[j] -= cx; h->fY[j] -= cy; h->fZ[j] -= cz; }
+            if (!direct || (BOND && o.brk)) {
+                const size_t jb = (size_t)j * W;
+                const int t = h->nMirror ? h->nMirror[a] : md__lower_bound(h->nBall + jb, W, i);
+                md__slot_store(h, jb + t, &o, -1, BOND, SHEAR);
+            }
         }
     }
 }
 
-/* Fast kernel, second half: row i's contact force, its slots summed in slot
-   order (the reference kernel's additions, in its order) */
+/* Fast kernel, rows summed after the barrier: the force from the slots, in
+   slot order (the reference kernel's additions, in its order) */
 MD__INLINE void md__row_sum(const md__hot *h, int i, md__row_acc *acc, const int SHEAR)
 {
     const int W = h->W;
@@ -2120,41 +2143,33 @@ MD__INLINE void md__row_sum(const md__hot *h, int i, md__row_acc *acc, const int
 /* the heats and move work row i owns, into its element's accounts */
 MD__INLINE void md__row_book(md_model *m, int i, const md__row_acc *acc, const int MOVED)
 {
-    if (m->track_energy) {
-        m->mHeat[MD_HEAT_FRICTION][i] += acc->heat_friction;
-        m->mHeat[MD_HEAT_TENSILE][i] += acc->heat_tensile;
-        m->mHeat[MD_HEAT_SHEAR][i] += acc->heat_shear;
+    if (m->track_energy) { /* adding 0 changes nothing: skip the rare heats' memory */
+        if (acc->heat_friction != 0) m->mHeat[MD_HEAT_FRICTION][i] += acc->heat_friction;
+        if (acc->heat_tensile != 0) m->mHeat[MD_HEAT_TENSILE][i] += acc->heat_tensile;
+        if (acc->heat_shear != 0) m->mHeat[MD_HEAT_SHEAR][i] += acc->heat_shear;
         if (MOVED) /* body force against an explicit move of this element */
             m->mWork[i] += acc->work - (m->mGX[i] * m->aMX[i] + m->mGY[i] * m->aMY[i] + m->mGZ[i] * m->aMZ[i]);
     }
     if (acc->events) m->rowEvent[i] = 1;
 }
 
-/* End of row i's step from its contact force f: damping with the velocity at
-   the start of the step (and its heat), new acceleration, the second half of
-   the velocity update, fixed DOF. */
+/* End of row i's step from its contact force f: new acceleration (the
+   damping force was taken at the start of the step, md__position_pass), the
+   second half of the velocity update, fixed DOF. */
 MD__INLINE void md__row_finish(md_model *m, int i, const md__row_acc *f, const md_real dt, const int damp)
 {
     const md_real im = m->mM[i] > 0 ? 1 / m->mM[i] : 0;
     const unsigned char fix = m->mFix[i];
-    md_real vfx = 0, vfy = 0, vfz = 0, ax, ay, az;
-    if (damp) {
-        vfx = -m->mVis[i] * m->mVX[i]; vfy = -m->mVis[i] * m->mVY[i]; vfz = -m->mVis[i] * m->mVZ[i];
-        if (m->track_energy) /* trapezoid of the damping force over the integrated displacement */
-            m->mHeat[MD_HEAT_VISCOUS][i] -= (md_real)0.5 *
-                ((m->mVFX[i] + vfx) * (m->aDX[i] - m->aMX[i]) + (m->mVFY[i] + vfy) * (m->aDY[i] - m->aMY[i]) +
-                 (m->mVFZ[i] + vfz) * (m->aDZ[i] - m->aMZ[i]));
-        m->mVFX[i] = vfx; m->mVFY[i] = vfy; m->mVFZ[i] = vfz;
-    }
-    ax = (f->fx + vfx + m->mGX[i]) * im;
-    ay = (f->fy + vfy + m->mGY[i]) * im;
-    az = (f->fz + vfz + m->mGZ[i]) * im;
+    const md_real vfx = damp ? m->mVFX[i] : 0, vfy = damp ? m->mVFY[i] : 0, vfz = damp ? m->mVFZ[i] : 0;
+    md_real ax = (f->fx + vfx + m->mGX[i]) * im;
+    md_real ay = (f->fy + vfy + m->mGY[i]) * im;
+    md_real az = (f->fz + vfz + m->mGZ[i]) * im;
     if (fix & 1) ax = 0;
     if (fix & 2) ay = 0;
     if (fix & 4) az = 0;
-    m->mVX[i] = (fix & 1) ? 0 : m->mVX[i] + (md_real)0.5 * dt * (m->mAX[i] + ax);
-    m->mVY[i] = (fix & 2) ? 0 : m->mVY[i] + (md_real)0.5 * dt * (m->mAY[i] + ay);
-    m->mVZ[i] = (fix & 4) ? 0 : m->mVZ[i] + (md_real)0.5 * dt * (m->mAZ[i] + az);
+    m->mVX[i] = (fix & 1) ? 0 : m->mVX[i] + (md_real)0.5 * dt * ax;
+    m->mVY[i] = (fix & 2) ? 0 : m->mVY[i] + (md_real)0.5 * dt * ay;
+    m->mVZ[i] = (fix & 4) ? 0 : m->mVZ[i] + (md_real)0.5 * dt * az;
     m->mAX[i] = ax; m->mAY[i] = ay; m->mAZ[i] = az;
 }
 
@@ -2181,13 +2196,10 @@ MD__INLINE int md__fast_own(md_model *m, const md__hot *h, int k0, int k1, const
     int i, events = 0;
     for (i = k0; i < k1; i++) {
         md__row_acc acc;
-        md__row_pairs(h, i, &acc, B, S, C, M);
+        md__row_pairs(h, i, k0, k1, &acc, B, S, C, M);
         md__row_book(m, i, &acc, M);
         events += acc.events;
-        if (h->nBall[(size_t)i * h->W] >= k0) {
-            md__row_sum(h, i, &acc, S);
-            md__row_finish(m, i, &acc, dt, damp);
-        }
+        if (md__direct(h, i, k0, k1)) md__row_finish(m, i, &acc, dt, damp);
     }
     return events;
 }
@@ -2197,7 +2209,7 @@ MD__INLINE void md__fast_waiting(md_model *m, const md__hot *h, int k0, int k1, 
     const md_real dt = (md_real)m->dT;
     int i;
     for (i = k0; i < k1; i++)
-        if (h->nBall[(size_t)i * h->W] < k0) {
+        if (!md__direct(h, i, k0, k1)) {
             md__row_acc acc;
             md__row_sum(h, i, &acc, S);
             md__row_finish(m, i, &acc, dt, damp);
@@ -2266,11 +2278,14 @@ static int md__force_pass(md_model *m, int damp)
 }
 #undef MD__FORCE_CASE
 
-/* first half of velocity Verlet: x += v dt + a dt^2 / 2 for free DOF; returns
-   the largest squared displacement since the last neighbour build */
-static md_real md__position_pass(md_model *m)
+/* First half of velocity Verlet for free DOF: x += v dt + a dt^2 / 2 and
+   v += a dt / 2, with the damping force of the velocity at the start of the
+   step (and its heat, trapezoid over the integrated displacement). mAX.. are
+   cleared: during the force pass they collect the fast kernel's forces.
+   Returns the largest squared displacement since the last neighbour build. */
+static md_real md__position_pass(md_model *m, int damp)
 {
-    const md_real dt = (md_real)m->dT;
+    const md_real dt = (md_real)m->dT, hdt = (md_real)0.5 * dt;
     const int energy = m->track_energy;
     md_real maxd2 = 0;
     int i;
@@ -2281,6 +2296,17 @@ static md_real md__position_pass(md_model *m)
         const md_real dy = (fix & 2) ? 0 : (m->mVY[i] + (md_real)0.5 * m->mAY[i] * dt) * dt;
         const md_real dz = (fix & 4) ? 0 : (m->mVZ[i] + (md_real)0.5 * m->mAZ[i] * dt) * dt;
         md_real ex, ey, ez, d2;
+        if (damp) {
+            const md_real vfx = -m->mVis[i] * m->mVX[i], vfy = -m->mVis[i] * m->mVY[i], vfz = -m->mVis[i] * m->mVZ[i];
+            if (energy)
+                m->mHeat[MD_HEAT_VISCOUS][i] -= (md_real)0.5 *
+                    ((m->mVFX[i] + vfx) * dx + (m->mVFY[i] + vfy) * dy + (m->mVFZ[i] + vfz) * dz);
+            m->mVFX[i] = vfx; m->mVFY[i] = vfy; m->mVFZ[i] = vfz;
+        }
+        m->mVX[i] = (fix & 1) ? 0 : m->mVX[i] + hdt * m->mAX[i];
+        m->mVY[i] = (fix & 2) ? 0 : m->mVY[i] + hdt * m->mAY[i];
+        m->mVZ[i] = (fix & 4) ? 0 : m->mVZ[i] + hdt * m->mAZ[i];
+        m->mAX[i] = m->mAY[i] = m->mAZ[i] = 0;
         m->aX[i] += dx; m->aY[i] += dy; m->aZ[i] += dz;
         m->aDX[i] = m->aMX[i] + dx; m->aDY[i] = m->aMY[i] + dy; m->aDZ[i] = m->aMZ[i] + dz;
         if (energy)
@@ -2312,6 +2338,33 @@ static md_result md__alloc_damping(md_model *m)
     return MD_OK;
 }
 
+/* Write every mirror slot from its owner's slot (negated forces, same
+   flags): the fast kernel leaves most mirrors for this, once per md_step
+   call, so the model between calls holds both rows exactly (MODEL.md 2). */
+static void md__mirror_sync(md_model *m)
+{
+    const int W = m->nCol;
+    int i;
+    if (!m->nBall) return;
+    MD__OMP_FOR
+    for (i = 0; i < m->mNum; i++) {
+        const size_t base = (size_t)i * W;
+        int s;
+        for (s = md__lower_bound(m->nBall + base, W, i); s < W; s++) {
+            const size_t a = base + s;
+            const int j = m->nBall[a];
+            size_t b;
+            if (j >= m->mNum) continue;
+            b = (size_t)j * W + (m->nMirror ? m->nMirror[a] : md__lower_bound(m->nBall + (size_t)j * W, W, i));
+            m->nFnX[b] = -m->nFnX[a]; m->nFnY[b] = -m->nFnY[a]; m->nFnZ[b] = -m->nFnZ[a];
+            if (m->nFsX) { m->nFsX[b] = -m->nFsX[a]; m->nFsY[b] = -m->nFsY[a]; m->nFsZ[b] = -m->nFsZ[a]; }
+            m->cFilter[b] = m->cFilter[a];
+            m->tFilter[b] = m->tFilter[a];
+            if (m->bFilter) m->bFilter[b] = m->bFilter[a];
+        }
+    }
+}
+
 static void md__clear_moves(md_model *m)
 {
     size_t n = (size_t)m->aNum * sizeof(md_real);
@@ -2337,20 +2390,22 @@ MD_API md_result md_step(md_model *m, int64_t n)
     for (i = 0; i < m->mNum && !damp; i++) damp = m->mVis[i] != 0;
     if (damp && !m->mVFX && (r = md__alloc_damping(m)) != MD_OK)
         return md__fail(m, r, "md_step: out of memory for the damping force arrays");
-    for (k = 0; k < n; k++) {
-        md_real maxd2 = md__position_pass(m);
+    for (k = 0; k < n && r == MD_OK; k++) {
+        md_real maxd2 = md__position_pass(m, damp);
         if (m->rebuild_every_step || 4 * maxd2 > (md_real)(m->dSide * m->dSide)) {
-            if ((r = md__rebuild(m)) != MD_OK)
-                return md__fail(m, r, "md_step: out of memory rebuilding nBall");
+            if ((r = md__rebuild(m)) != MD_OK) {
+                r = md__fail(m, r, "md_step: out of memory rebuilding nBall");
+                break; /* positions moved, forces not: the model is mid-step */
+            }
         }
         if (md__force_pass(m, damp) > 0 && md__log_cracks(m) != MD_OK)
             r = md__fail(m, MD_ERR_NOMEM, "md_step: out of memory for the crack log (cracks lost)");
         if (m->anyMoved) md__clear_moves(m);
         m->step++;
         m->time += m->dT;
-        if (r != MD_OK) return r;
     }
-    return MD_OK;
+    if (n > 0 && !m->reference_kernel) md__mirror_sync(m);
+    return r;
 }
 
 MD_API double md_element_period(const md_model *m, int i)
