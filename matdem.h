@@ -1788,8 +1788,7 @@ static md_result md__log_cracks(md_model *m)
     int i, s, W = m->nCol;
     md_result r = MD_OK;
     for (i = 0; i < m->mNum; i++) {
-        if (!m->rowEvent[i]) continue;
-        m->rowEvent[i] = 0;
+        if (!m->rowEvent[i]) continue; /* md_step clears rowEvent */
         for (s = 0; s < W; s++) {
             size_t a = (size_t)i * W + s;
             int j = m->nBall[a];
@@ -1845,6 +1844,7 @@ typedef struct md__hot {
     md_real *nFnX, *nFnY, *nFnZ, *nFsX, *nFsY, *nFsZ;
     unsigned char *cFilter, *tFilter, *bFilter, *nBreak;
     md_real *fX, *fY, *fZ; /* mAX..: the fast kernel's force sums, see md_step */
+    unsigned char *rowEvent;
     md_real dSide;
     int mNum, W;
 } md__hot;
@@ -1859,7 +1859,7 @@ MD__INLINE md__hot md__hot_of(md_model *m)
     h.nFnX = m->nFnX; h.nFnY = m->nFnY; h.nFnZ = m->nFnZ;
     h.nFsX = m->nFsX; h.nFsY = m->nFsY; h.nFsZ = m->nFsZ;
     h.cFilter = m->cFilter; h.tFilter = m->tFilter; h.bFilter = m->bFilter; h.nBreak = m->nBreak;
-    h.fX = m->mAX; h.fY = m->mAY; h.fZ = m->mAZ;
+    h.fX = m->mAX; h.fY = m->mAY; h.fZ = m->mAZ; h.rowEvent = m->rowEvent;
     h.dSide = (md_real)m->dSide; h.mNum = m->mNum; h.W = m->nCol;
     return h;
 }
@@ -2068,6 +2068,16 @@ MD__INLINE void md__row_ref(const md__hot *h, int i, md__row_acc *acc,
     }
 }
 
+/* flag row j as part of a crack this step; rows of two threads may flag the
+   same j, so the store is atomic (an integer, once per crack) */
+MD__INLINE void md__mark_event(unsigned char *rowEvent, int j)
+{
+#ifdef _OPENMP
+#pragma omp atomic write
+#endif
+    rowEvent[j] = 1;
+}
+
 /* Does row j's force collect in fX[j] as its pairs are computed? Yes when
    all of its lower neighbours are rows of the same block [k0, k1): they run
    before j, in ascending order, so fX[j] receives their forces in slot order.
@@ -2112,6 +2122,7 @@ MD__INLINE void md__row_pairs(const md__hot *h, int i, int k0, int k1, md__row_a
                 const int t = h->nMirror ? h->nMirror[a] : md__lower_bound(h->nBall + jb, W, i);
                 md__slot_store(h, jb + t, &o, -1, BOND, SHEAR);
             }
+            if (BOND && o.brk) md__mark_event(h->rowEvent, j); /* j waits for the crack log too */
         }
     }
 }
@@ -2150,7 +2161,7 @@ MD__INLINE void md__row_book(md_model *m, int i, const md__row_acc *acc, const i
         if (MOVED) /* body force against an explicit move of this element */
             m->mWork[i] += acc->work - (m->mGX[i] * m->aMX[i] + m->mGY[i] * m->aMY[i] + m->mGZ[i] * m->aMZ[i]);
     }
-    if (acc->events) m->rowEvent[i] = 1;
+    if (acc->events) md__mark_event(m->rowEvent, i);
 }
 
 /* End of row i's step from its contact force f: new acceleration (the
@@ -2173,6 +2184,40 @@ MD__INLINE void md__row_finish(md_model *m, int i, const md__row_acc *f, const m
     m->mAX[i] = ax; m->mAY[i] = ay; m->mAZ[i] = az;
 }
 
+/* First half of velocity Verlet for active i's free DOF: x += v dt + a dt^2/2
+   and v += a dt / 2, with the damping force of the velocity at the start of
+   the step (and its heat, trapezoid over the integrated displacement). mAX..
+   are cleared: during the force pass they collect the fast kernel's forces.
+   MOVES: add the explicit moves aMX.. to the step displacement (else they are
+   zero). Returns the squared displacement since the last neighbour build. */
+MD__INLINE md_real md__advance(md_model *m, int i, const int damp, const int MOVES)
+{
+    const md_real dt = (md_real)m->dT, hdt = (md_real)0.5 * dt;
+    const unsigned char fix = m->mFix[i];
+    const md_real dx = (fix & 1) ? 0 : (m->mVX[i] + (md_real)0.5 * m->mAX[i] * dt) * dt;
+    const md_real dy = (fix & 2) ? 0 : (m->mVY[i] + (md_real)0.5 * m->mAY[i] * dt) * dt;
+    const md_real dz = (fix & 4) ? 0 : (m->mVZ[i] + (md_real)0.5 * m->mAZ[i] * dt) * dt;
+    const md_real mx = MOVES ? m->aMX[i] : 0, my = MOVES ? m->aMY[i] : 0, mz = MOVES ? m->aMZ[i] : 0;
+    md_real ex, ey, ez;
+    if (damp) {
+        const md_real vfx = -m->mVis[i] * m->mVX[i], vfy = -m->mVis[i] * m->mVY[i], vfz = -m->mVis[i] * m->mVZ[i];
+        if (m->track_energy)
+            m->mHeat[MD_HEAT_VISCOUS][i] -= (md_real)0.5 *
+                ((m->mVFX[i] + vfx) * dx + (m->mVFY[i] + vfy) * dy + (m->mVFZ[i] + vfz) * dz);
+        m->mVFX[i] = vfx; m->mVFY[i] = vfy; m->mVFZ[i] = vfz;
+    }
+    m->mVX[i] = (fix & 1) ? 0 : m->mVX[i] + hdt * m->mAX[i];
+    m->mVY[i] = (fix & 2) ? 0 : m->mVY[i] + hdt * m->mAY[i];
+    m->mVZ[i] = (fix & 4) ? 0 : m->mVZ[i] + hdt * m->mAZ[i];
+    m->mAX[i] = m->mAY[i] = m->mAZ[i] = 0;
+    m->aX[i] += dx; m->aY[i] += dy; m->aZ[i] += dz;
+    m->aDX[i] = mx + dx; m->aDY[i] = my + dy; m->aDZ[i] = mz + dz;
+    if (m->track_energy)
+        m->mEgrav[i] -= m->mGX[i] * m->aDX[i] + m->mGY[i] * m->aDY[i] + m->mGZ[i] * m->aDZ[i];
+    ex = m->aX[i] - m->aX0[i]; ey = m->aY[i] - m->aY0[i]; ez = m->aZ[i] - m->aZ0[i];
+    return ex * ex + ey * ey + ez * ez;
+}
+
 static int md__team_size(void)
 {
 #ifdef _OPENMP
@@ -2189,8 +2234,15 @@ static int md__team_size(void)
    and finishes at once while the row is in cache. Rows with a neighbour in
    an earlier block wait for the barrier (md__fast_waiting). Which rows wait
    changes with the thread count; what they compute does not. */
-MD__INLINE int md__fast_own(md_model *m, const md__hot *h, int k0, int k1, const int damp,
-                            const int B, const int S, const int C, const int M)
+/* ADVANCE (not on the last step of an md_step call): a finished row starts
+   the next step at once (md__advance), while its data is in cache. That is
+   safe because no pair with i is computed after i's row is finished: lower
+   neighbours came before (same block), higher ones in i's own row, and rows
+   of other blocks only pair with waiting rows. Rows in a crack (rowEvent)
+   wait until the crack log has read their positions. *d2 gets the largest
+   squared drift of the rows advanced. */
+MD__INLINE int md__fast_own(md_model *m, const md__hot *h, int k0, int k1, const int damp, const int advance,
+                            md_real *d2, const int B, const int S, const int C, const int M)
 {
     const md_real dt = (md_real)m->dT;
     int i, events = 0;
@@ -2199,12 +2251,19 @@ MD__INLINE int md__fast_own(md_model *m, const md__hot *h, int k0, int k1, const
         md__row_pairs(h, i, k0, k1, &acc, B, S, C, M);
         md__row_book(m, i, &acc, M);
         events += acc.events;
-        if (md__direct(h, i, k0, k1)) md__row_finish(m, i, &acc, dt, damp);
+        if (md__direct(h, i, k0, k1)) {
+            md__row_finish(m, i, &acc, dt, damp);
+            if (advance && !m->rowEvent[i]) {
+                const md_real e = md__advance(m, i, damp, 0);
+                if (e > *d2) *d2 = e;
+            }
+        }
     }
     return events;
 }
 
-MD__INLINE void md__fast_waiting(md_model *m, const md__hot *h, int k0, int k1, const int damp, const int S)
+MD__INLINE void md__fast_waiting(md_model *m, const md__hot *h, int k0, int k1, const int damp, const int advance,
+                                 md_real *d2, const int S)
 {
     const md_real dt = (md_real)m->dT;
     int i;
@@ -2213,6 +2272,10 @@ MD__INLINE void md__fast_waiting(md_model *m, const md__hot *h, int k0, int k1, 
             md__row_acc acc;
             md__row_sum(h, i, &acc, S);
             md__row_finish(m, i, &acc, dt, damp);
+            if (advance && !m->rowEvent[i]) {
+                const md_real e = md__advance(m, i, damp, 0);
+                if (e > *d2) *d2 = e;
+            }
         }
 }
 
@@ -2234,9 +2297,11 @@ MD__INLINE int md__ref_row(md_model *m, int i, const int damp,
 #ifdef _OPENMP
 #define MD__OMP_PARALLEL_SUM(v) MD__PRAGMA(omp parallel reduction(+ : v))
 #define MD__OMP_BARRIER MD__PRAGMA(omp barrier)
+#define MD__OMP_CRITICAL_MAX(v, x) MD__PRAGMA(omp critical(md__max)) if ((x) > (v)) (v) = (x);
 #else
 #define MD__OMP_PARALLEL_SUM(v)
 #define MD__OMP_BARRIER
+#define MD__OMP_CRITICAL_MAX(v, x) if ((x) > (v)) (v) = (x);
 #endif
 #define MD__FORCE_CASE(k, B, S, C, M)                                                        \
     case k:                                                                                  \
@@ -2250,16 +2315,21 @@ MD__INLINE int md__ref_row(md_model *m, int i, const int damp,
                 const int T = md__team_size(), t = md__thread_id();                          \
                 const int k0 = (int)((int64_t)h.mNum * t / T);                               \
                 const int k1 = (int)((int64_t)h.mNum * (t + 1) / T);                         \
-                events += md__fast_own(m, &h, k0, k1, damp, B, S, C, M);                     \
+                md_real d2 = 0;                                                              \
+                events += md__fast_own(m, &h, k0, k1, damp, advance, &d2, B, S, C, M);       \
                 MD__OMP_BARRIER                                                              \
-                md__fast_waiting(m, &h, k0, k1, damp, S);                                    \
+                md__fast_waiting(m, &h, k0, k1, damp, advance, &d2, S);                      \
+                MD__OMP_CRITICAL_MAX(maxd2, d2)                                              \
             }                                                                                \
         }                                                                                    \
         break;
 
-/* the force pass over all rows; returns the number of slots whose bond broke */
-static int md__force_pass(md_model *m, int damp)
+/* the force pass over all rows; returns the number of slots whose bond
+   broke. advance: the fast kernel starts the next step in each finished row
+   (the reference kernel never does), *maxd2 gets their largest drift. */
+static int md__force_pass(md_model *m, int damp, int advance, md_real *maxd2_out)
 {
+    md_real maxd2 = 0;
     const int variant = (m->bFilter ? 8 : 0) | (m->nFsX ? 4 : 0) | (m->nClump ? 2 : 0) | (m->anyMoved ? 1 : 0);
     const int ref = m->reference_kernel;
     int i, events = 0;
@@ -2274,45 +2344,20 @@ static int md__force_pass(md_model *m, int damp)
     MD__FORCE_CASE(14, 1, 1, 1, 0) MD__FORCE_CASE(15, 1, 1, 1, 1)
     default: break;
     }
+    *maxd2_out = maxd2;
     return events;
 }
 #undef MD__FORCE_CASE
 
-/* First half of velocity Verlet for free DOF: x += v dt + a dt^2 / 2 and
-   v += a dt / 2, with the damping force of the velocity at the start of the
-   step (and its heat, trapezoid over the integrated displacement). mAX.. are
-   cleared: during the force pass they collect the fast kernel's forces.
-   Returns the largest squared displacement since the last neighbour build. */
+/* the first half of the step for every active (and moved walls); returns
+   the largest squared displacement since the last neighbour build */
 static md_real md__position_pass(md_model *m, int damp)
 {
-    const md_real dt = (md_real)m->dT, hdt = (md_real)0.5 * dt;
-    const int energy = m->track_energy;
     md_real maxd2 = 0;
     int i;
     MD__OMP_FOR_MAX(maxd2)
     for (i = 0; i < m->mNum; i++) {
-        const unsigned char fix = m->mFix[i];
-        const md_real dx = (fix & 1) ? 0 : (m->mVX[i] + (md_real)0.5 * m->mAX[i] * dt) * dt;
-        const md_real dy = (fix & 2) ? 0 : (m->mVY[i] + (md_real)0.5 * m->mAY[i] * dt) * dt;
-        const md_real dz = (fix & 4) ? 0 : (m->mVZ[i] + (md_real)0.5 * m->mAZ[i] * dt) * dt;
-        md_real ex, ey, ez, d2;
-        if (damp) {
-            const md_real vfx = -m->mVis[i] * m->mVX[i], vfy = -m->mVis[i] * m->mVY[i], vfz = -m->mVis[i] * m->mVZ[i];
-            if (energy)
-                m->mHeat[MD_HEAT_VISCOUS][i] -= (md_real)0.5 *
-                    ((m->mVFX[i] + vfx) * dx + (m->mVFY[i] + vfy) * dy + (m->mVFZ[i] + vfz) * dz);
-            m->mVFX[i] = vfx; m->mVFY[i] = vfy; m->mVFZ[i] = vfz;
-        }
-        m->mVX[i] = (fix & 1) ? 0 : m->mVX[i] + hdt * m->mAX[i];
-        m->mVY[i] = (fix & 2) ? 0 : m->mVY[i] + hdt * m->mAY[i];
-        m->mVZ[i] = (fix & 4) ? 0 : m->mVZ[i] + hdt * m->mAZ[i];
-        m->mAX[i] = m->mAY[i] = m->mAZ[i] = 0;
-        m->aX[i] += dx; m->aY[i] += dy; m->aZ[i] += dz;
-        m->aDX[i] = m->aMX[i] + dx; m->aDY[i] = m->aMY[i] + dy; m->aDZ[i] = m->aMZ[i] + dz;
-        if (energy)
-            m->mEgrav[i] -= m->mGX[i] * m->aDX[i] + m->mGY[i] * m->aDY[i] + m->mGZ[i] * m->aDZ[i];
-        ex = m->aX[i] - m->aX0[i]; ey = m->aY[i] - m->aY0[i]; ez = m->aZ[i] - m->aZ0[i];
-        d2 = ex * ex + ey * ey + ez * ez;
+        const md_real d2 = md__advance(m, i, damp, 1);
         if (d2 > maxd2) maxd2 = d2;
     }
     if (m->anyMoved) /* moved walls: their step displacement and drift */
@@ -2365,6 +2410,26 @@ static void md__mirror_sync(md_model *m)
     }
 }
 
+/* after a fast pass that advanced: the rows it held back (rowEvent: in a
+   crack) start the next step now; returns the largest drift of all rows */
+static md_real md__advance_rest(md_model *m, int damp, md_real maxd2)
+{
+    int i;
+    if (m->bFilter)
+        for (i = 0; i < m->mNum; i++)
+            if (m->rowEvent[i]) {
+                const md_real d2 = md__advance(m, i, damp, 0);
+                if (d2 > maxd2) maxd2 = d2;
+                m->rowEvent[i] = 0;
+            }
+    return maxd2;
+}
+
+static void md__clear_events(md_model *m)
+{
+    if (m->bFilter) memset(m->rowEvent, 0, (size_t)m->mNum);
+}
+
 static void md__clear_moves(md_model *m)
 {
     size_t n = (size_t)m->aNum * sizeof(md_real);
@@ -2378,6 +2443,7 @@ MD_API md_result md_step(md_model *m, int64_t n)
 {
     int64_t k;
     int i, damp = 0;
+    md_real maxd2;
     md_result r;
     if (!m) return MD_ERR_ARG;
     if (n < 0) return md__fail(m, MD_ERR_ARG, "md_step: negative step count %lld", (long long)n);
@@ -2390,17 +2456,30 @@ MD_API md_result md_step(md_model *m, int64_t n)
     for (i = 0; i < m->mNum && !damp; i++) damp = m->mVis[i] != 0;
     if (damp && !m->mVFX && (r = md__alloc_damping(m)) != MD_OK)
         return md__fail(m, r, "md_step: out of memory for the damping force arrays");
+    /* Each step: the first half of Verlet (md__position_pass, or, after the
+       first step of a call, done row by row inside the fast force pass), a
+       rebuild if elements drifted more than dSide / 2, the force pass with
+       the second half, the crack log. */
+    maxd2 = n > 0 ? md__position_pass(m, damp) : 0;
     for (k = 0; k < n && r == MD_OK; k++) {
-        md_real maxd2 = md__position_pass(m, damp);
+        const int advance = !m->reference_kernel && k + 1 < n;
+        md_real adv2 = 0;
+        int events;
         if (m->rebuild_every_step || 4 * maxd2 > (md_real)(m->dSide * m->dSide)) {
             if ((r = md__rebuild(m)) != MD_OK) {
                 r = md__fail(m, r, "md_step: out of memory rebuilding nBall");
                 break; /* positions moved, forces not: the model is mid-step */
             }
         }
-        if (md__force_pass(m, damp) > 0 && md__log_cracks(m) != MD_OK)
+        events = md__force_pass(m, damp, advance, &adv2);
+        if (events > 0 && md__log_cracks(m) != MD_OK)
             r = md__fail(m, MD_ERR_NOMEM, "md_step: out of memory for the crack log (cracks lost)");
         if (m->anyMoved) md__clear_moves(m);
+        if (advance) maxd2 = md__advance_rest(m, damp, adv2);
+        else {
+            md__clear_events(m);
+            if (k + 1 < n) maxd2 = md__position_pass(m, damp);
+        }
         m->step++;
         m->time += m->dT;
     }

@@ -57,20 +57,22 @@ static int tk_scene(md_model *m)
 /* run the scene, one md_step call per step: every step the lid moves by
    (3e-7, 0, 1e-7) m, a few 1e-5 of d, shearing and lifting its bonds until
    they fail in shear (tensile cracks: test_bar_breaks) */
-static int tk_run(md_model *m, int n_steps)
+static int tk_run_chunks(md_model *m, int n_steps, int chunk)
 {
     int walls[18], e, s;
     md_real dx[18], dy[18], dz[18];
     for (e = 0; e < 18; e++) { /* walls: floor first (they stay), then lid */
-        dx[e] = e < 9 ? 0 : 3e-7; dy[e] = 0; dz[e] = e < 9 ? 0 : 1e-7;
+        dx[e] = e < 9 ? 0 : 3e-7 * chunk; dy[e] = 0; dz[e] = e < 9 ? 0 : 1e-7 * chunk;
     }
-    for (s = 0; s < n_steps; s++) {
+    for (s = 0; s < n_steps; s += chunk) {
         for (e = 0; e < 18; e++) walls[e] = m->mNum + e;
         if (md_move_elements(m, 18, walls, dx, dy, dz) != MD_OK) return 1;
-        if (md_step(m, 1) != MD_OK) return 1;
+        if (md_step(m, chunk) != MD_OK) return 1;
     }
     return 0;
 }
+
+static int tk_run(md_model *m, int n_steps) { return tk_run_chunks(m, n_steps, 1); }
 
 /* same bits in every state array the stepping writes */
 static int tk_same(const md_model *a, const md_model *b)
@@ -139,6 +141,34 @@ static void test_fast_vs_reference(void)
        as 1e-2 or more */
     CHECK(ef.budget_relative < 1e-3, "energy budget %.3g of scale %.3g J (rel %.3g)", ef.budget, ef.scale,
           ef.budget_relative);
+    md_model_free(&f);
+    md_model_free(&r);
+}
+
+/* md_step(m, n > 1): the fast kernel starts each next step inside the force
+   pass, row by row; the lid moves every 8 steps */
+static void test_many_steps_per_call(void)
+{
+    md_model f, r;
+    TEST("md_step over many steps: fast = reference, bit for bit");
+    CHECK(tk_scene(&f) == 0 && tk_scene(&r) == 0, "build the scene");
+    r.reference_kernel = 1;
+    CHECK(tk_run_chunks(&f, TK_STEPS, 8) == 0 && tk_run_chunks(&r, TK_STEPS, 8) == 0, "run: %s / %s", f.error,
+          r.error);
+    CHECK(f.nCrack > 0, "no crack");
+    CHECK(tk_same(&f, &r), "fast and reference differ over md_step(m, 8)");
+    CHECK(tk_mirrors_exact(&f), "a slot and its mirror are not exact opposites");
+#ifdef _OPENMP
+    {
+        md_model t;
+        int before = omp_get_max_threads();
+        omp_set_num_threads(2);
+        CHECK(tk_scene(&t) == 0 && tk_run_chunks(&t, TK_STEPS, 8) == 0, "run, 2 threads");
+        omp_set_num_threads(before);
+        CHECK(tk_same(&f, &t), "1 and 2 threads differ over md_step(m, 8)");
+        md_model_free(&t);
+    }
+#endif
     md_model_free(&f);
     md_model_free(&r);
 }
@@ -231,6 +261,7 @@ static void run_kernel_tests(void)
 {
     printf("kernel\n");
     test_fast_vs_reference();
+    test_many_steps_per_call();
     test_threads_same_bits();
     test_rebuild_every_step();
     test_bar_breaks();
