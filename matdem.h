@@ -34,12 +34,17 @@
 
    Kernels and threads
      The fast kernel computes each pair once, in the row of its lower id (a
-     pair with a wall in the active's row), and writes the pair's slot and its
-     mirror slot (nMirror says where); each row then sums its slots in slot
-     order. The reference kernel (m->reference_kernel = 1) computes every slot
-     of every row on its own. Both apply one law with the same operations, so
-     they give the same bits; so do 1 and N threads, and rebuilding nBall
-     every step (m->rebuild_every_step = 1) or only when needed (tested in
+     pair with a wall in the active's row). Rows run in ascending order in a
+     fixed block per thread; the force on the higher element collects in its
+     mAX..mAZ (used as a force sum inside md_step), which receives its slots
+     in slot order, or, for rows next to another thread's block, goes to the
+     mirror slot and is summed after a barrier. A finished row starts its
+     next step at once. Mirror slots (nMirror says where) are all written
+     before md_step returns, so between calls both rows hold each pair. The
+     reference kernel (m->reference_kernel = 1) computes every slot of every
+     row on its own. Both apply one law with the same operations, so they
+     give the same bits; so do 1 and N threads, and rebuilding nBall every
+     step (m->rebuild_every_step = 1) or only when needed (all tested in
      tests/t_kernel.c). Heats of a pair and the work of explicit moves on it
      are booked to the element that owns the pair: the lower id, or the
      active of a pair with a wall.
