@@ -7,7 +7,8 @@
 #
 # Each run takes every variant once, in turn (ours 1 and 2 threads, LAMMPS 1
 # rank and, if mpirun exists, 2 ranks), so load from other processes falls on
-# all of them alike; the figure is the median over RUNS runs. Then one short
+# all of them alike; the figure is the median over RUNS runs. On a shared
+# machine, also compare CPU time (time -f %U): it moves less with the load. Then one short
 # run at NX=BIG gives peak memory per element (process peak RSS, and the
 # model's own arrays from md_memory_bytes).
 #
@@ -48,11 +49,20 @@ lammps() {
     echo "$out" | awk '/^Loop time of/ { print $(NF - 1) * $(NF - 4) / $4; exit }'
 }
 
+# like is run next to like (1 thread beside 1 rank), and who goes first
+# alternates, so a burst of load elsewhere does not always hit the same code
 for r in $(seq "$RUNS"); do
-    ours 1 >>"$tmp/ours1"
-    ours 2 >>"$tmp/ours2"
-    if [ $have_lmp = 1 ]; then lammps 1 >>"$tmp/lmp1"; fi
-    if [ $have_mpi = 1 ]; then lammps 2 >>"$tmp/lmp2"; fi
+    for n in 1 2; do
+        if [ $((r % 2)) = 1 ]; then
+            ours $n >>"$tmp/ours$n"
+            if [ $n = 1 ] && [ $have_lmp = 1 ]; then lammps 1 >>"$tmp/lmp1"; fi
+            if [ $n = 2 ] && [ $have_mpi = 1 ]; then lammps 2 >>"$tmp/lmp2"; fi
+        else
+            if [ $n = 1 ] && [ $have_lmp = 1 ]; then lammps 1 >>"$tmp/lmp1"; fi
+            if [ $n = 2 ] && [ $have_mpi = 1 ]; then lammps 2 >>"$tmp/lmp2"; fi
+            ours $n >>"$tmp/ours$n"
+        fi
+    done
 done
 
 median() { [ -s "$1" ] && sort -g "$1" | awk '{ v[NR] = $1 } END { print v[int((NR + 1) / 2)] }' || echo 0; }
