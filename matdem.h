@@ -1831,9 +1831,10 @@ static md_result md__log_cracks(md_model *m)
      is even or odd under swapping i and j and IEEE rounding is symmetric
      (fl(-a) = -fl(a)).
    - the fast kernel (md__row_pairs, driven from section 9) computes each pair
-     once, in the row of its lower id (a wall pair in the active's row),
-     writes the slot and its mirror, and each row then sums its slots in slot
-     order. Same operations on the same values, so the same bits.
+     once, in the row of its lower id (a wall pair in the active's row), and
+     adds the opposite force to the other row's sum, which receives its slots
+     in slot order (or writes the mirror slot, summed in slot order later).
+     Same operations on the same values in the same order: the same bits.
    A pair's heats and the work of explicit moves on it are booked to the row
    that owns the pair (the lower id, or the active of a wall pair) in both
    kernels, so per-element accounts do not depend on the thread count. */
