@@ -24,6 +24,36 @@
      MD_MALLOC/MD_REALLOC/MD_FREE   the allocator (define all three or none)
      MATDEM_REFERENCE_KERNEL   use the plain reference contact kernel
 
+   Compiler flags and speed
+     The library is correct with any flags (contraction to FMA is switched off
+     inside it, so results do not depend on -ffp-contract). The speed figures
+     (tools/bench, tools/bench_vs_lammps.sh) are for
+         -O3 -march=native -fno-math-errno -fno-trapping-math
+     (-fno-math-errno lets sqrt inline; about 3% fewer instructions). Never
+     -ffast-math: it reorders sums and breaks the same-bits guarantees.
+
+   Kernels and threads
+     The fast kernel computes each pair once, in the row of its lower id (a
+     pair with a wall in the active's row). Rows run in ascending order in a
+     fixed block per thread; the force on the higher element collects in its
+     mAX..mAZ (used as a force sum inside md_step), which receives its slots
+     in slot order, or, for rows next to another thread's block, goes to the
+     mirror slot and is summed after a barrier. A finished row starts its
+     next step at once. Mirror slots (nMirror says where) are all written
+     before md_step returns, so between calls both rows hold each pair. The
+     reference kernel (m->reference_kernel = 1) computes every slot of every
+     row on its own. Both apply one law with the same operations, so they
+     give the same bits; so do 1 and N threads, and rebuilding nBall every
+     step (m->rebuild_every_step = 1) or only when needed (all tested in
+     tests/t_kernel.c). Heats of a pair and the work of explicit moves on it
+     are booked to the element that owns the pair: the lower id, or the
+     active of a pair with a wall.
+
+   Memory (tools/bench, block scene, row width 12): about 990 bytes per
+     element for the model's own arrays (md_memory_bytes), of which 660 are
+     the neighbour matrix; adding model elements before any wall copies
+     nothing, later additions and model <-> wall changes copy the arrays once.
+
    Ten lines
          md_model m;  md_model_init(&m, NULL);            // defaults
          md_material rock;  md_material_init(&rock, "rock",
@@ -47,8 +77,9 @@
      old -> new map. Ids taken before such a call are stale.
 
    Signs: tension positive. Xn = L - (Ri + Rj) > 0 is a gap (or bond stretch);
-     the normal force on the row element is nFn * n with n pointing to the
-     neighbour, so nFn > 0 pulls the two together. Gravity acts along -Z.
+     the normal force on the row element is the vector nFnX/nFnY/nFnZ, along
+     n (pointing to the neighbour) in tension, against it in compression.
+     Gravity acts along -Z.
 
    Errors: every call that can fail returns md_result (MD_OK = 0). On failure
      the model is unchanged and md_last_error(m) says what was wrong and where;
@@ -64,12 +95,17 @@
        digit (3.7e-5 -> 3e-5).
      - friction heat = work put into the shear spring minus its change of
        elastic energy, so the budget closes with sliding.
-     - heat of a breaking bond = the elastic energy the bond held at breaking.
-       A shear-broken bond in compression keeps the frictional part
-       mu|Fn| of its shear force; the step of breaking counts no sliding.
-     - the normal force is stored as the signed magnitude nFn (MatDEM stores
-       nFnX/nFnY/nFnZ); md_slot_force() gives the vector. This saves 16 bytes
-       per slot.
+     - heat of a breaking bond = the energy it held at the start of the step,
+       plus the work done on it during the step (trapezoid of its old force
+       and the force it still transmits), less the energy it keeps; so the
+       energy budget closes across cracks. A shear-broken bond in compression
+       keeps the frictional part mu|Fn| of its shear force; the step of
+       breaking counts no sliding.
+     - the normal force is stored as the vector nFnX/nFnY/nFnZ, as in MatDEM;
+       md_slot_force() gives normal + shear.
+     - heats and move work of a pair are booked to its lower id (the active
+       of a pair with a wall), so per-element accounts do not depend on the
+       thread count; totals are what they would be split half and half.
      - element scaling with radius R (reference R0 = d/2 of the material):
        aKN, aKS ~ R; aFS0 ~ R^2; aBF and mass ~ R^3; mVis ~ R^2 (MODEL.md 7).
      - a bonded pair is never dropped by a neighbour rebuild; when it has left
@@ -272,7 +308,8 @@ typedef struct md_model {
     md_real *mVis;              /* viscous damping coefficient, N s/m (rw) */
     md_real *mVX, *mVY, *mVZ;   /* velocity, m/s (rw) */
     md_real *mAX, *mAY, *mAZ;   /* acceleration of the last step, m/s^2 */
-    md_real *mVFX, *mVFY, *mVFZ;/* damping force of the last step, N */
+    md_real *mVFX, *mVFY, *mVFZ;/* damping force of the last step, N (NULL
+                                   until a step runs with damping) */
     md_real *mGX, *mGY, *mGZ;   /* body force, N (mGZ = -m g) (rw) */
     unsigned char *mFix;        /* fixed DOF bits: 1 X, 2 Y, 4 Z (FixXId..) */
     /* energy accumulators per active element (track_energy), J */
@@ -286,9 +323,12 @@ typedef struct md_model {
     unsigned char *bFilter;     /* 1: bonded (NULL until something bonds) */
     unsigned char *nBreak;      /* internal: crack type on the breaking step */
     md_real *nBondRate;         /* strength multiplier (NULL with bFilter) */
-    md_real *nFn;               /* signed normal force on the row element, N */
+    md_real *nFnX, *nFnY, *nFnZ;/* normal force on the row element, N */
     md_real *nFsX, *nFsY, *nFsZ;/* shear force on the row element (history) */
     md_real *nClump;            /* initial overlap of clump pairs (NULL) */
+    unsigned char *nMirror;     /* slot of the row element in the neighbour's
+                                   row (actives only; NULL if nCol > 255);
+                                   derived, refreshed by every rebuild */
     /* settings */
     double dT;                  /* time step, s (rw) */
     double dSide;               /* neighbour search margin, m (rw; md_add_elements
@@ -345,6 +385,9 @@ typedef struct md_model {
 MD_API md_result md_model_init(md_model *m, const md_model_desc *desc);
 MD_API void md_model_free(md_model *m);
 MD_API const char *md_last_error(const md_model *m);
+/* bytes the model holds in its own allocations: every array at its allocated
+   capacity, grid, scratch, materials and crack log (not the md_model itself) */
+MD_API size_t md_memory_bytes(const md_model *m);
 
 /* materials table: the model keeps a copy; *id gets its index */
 MD_API md_result md_add_material(md_model *m, const md_material *mat, int *id);
@@ -974,8 +1017,9 @@ MD_API md_result md_block_test(const md_block_test_desc *t, md_load_result *out,
 #endif
 
 /* Floating point in the implementation: no fused multiply-add contraction,
-   so vectorised and scalar code give the same bits whatever the user's flags
-   (determinism), and sqrt without errno, so the row loops vectorise. */
+   so every slot's arithmetic gives the same bits wherever it runs, whatever
+   the user's flags (determinism). (no-math-errno here does not reach sqrt in
+   GCC 12, measured: build with -fno-math-errno for speed, see the manual.) */
 #if defined(__clang__)
 #pragma clang fp contract(off)
 #elif defined(__GNUC__)
@@ -1014,6 +1058,7 @@ static int md__thread_id(void) { return 0; }
 
 #define MD__PI 3.14159265358979323846
 #define MD__COMPRESSION_EPS 1e-14 /* Xn below -eps counts as compression */
+#define MD__WATCH_FLAG ((md_real)1e30) /* a drift^2 that means "ask the watchdog" */
 
 static md_real md__minr(md_real a, md_real b) { return a < b ? a : b; }
 
@@ -1179,14 +1224,15 @@ static int md__a_fields(md_model *m, md__field *f)
     return n;
 }
 
-/* active-element arrays, length mNum (energy ones only when tracked) */
-static int md__m_fields(md_model *m, md__field *f)
+/* active-element arrays, length mNum (energy ones only when tracked; the
+   damping forces only once a step ran with damping, or with_null) */
+static int md__m_fields_opt(md_model *m, md__field *f, int with_null)
 {
     int n = 0, k;
     MD__F(f, mM); MD__F(f, mVis);
     MD__F(f, mVX); MD__F(f, mVY); MD__F(f, mVZ);
     MD__F(f, mAX); MD__F(f, mAY); MD__F(f, mAZ);
-    MD__F(f, mVFX); MD__F(f, mVFY); MD__F(f, mVFZ);
+    if (m->mVFX || with_null) { MD__F(f, mVFX); MD__F(f, mVFY); MD__F(f, mVFZ); }
     MD__F(f, mGX); MD__F(f, mGY); MD__F(f, mGZ);
     MD__F(f, mFix); MD__F(f, rowEvent);
     if (m->track_energy) {
@@ -1196,11 +1242,14 @@ static int md__m_fields(md_model *m, md__field *f)
     return n;
 }
 
+static int md__m_fields(md_model *m, md__field *f) { return md__m_fields_opt(m, f, 0); }
+
 /* per-slot arrays, mNum x nCol; optional ones are NULL until used */
 static int md__slot_fields(md_model *m, md__field *f, int with_null)
 {
     int n = 0, k;
-    MD__F(f, nBall); MD__F(f, cFilter); MD__F(f, tFilter); MD__F(f, nFn);
+    MD__F(f, nBall); MD__F(f, cFilter); MD__F(f, tFilter);
+    MD__F(f, nFnX); MD__F(f, nFnY); MD__F(f, nFnZ);
     MD__F(f, bFilter); MD__F(f, nBreak); MD__F(f, nBondRate);
     MD__F(f, nFsX); MD__F(f, nFsY); MD__F(f, nFsZ); MD__F(f, nClump);
     if (!with_null) { /* drop the absent optional arrays */
@@ -1226,19 +1275,28 @@ MD_API md_model_desc md_default_model_desc(void)
     return d;
 }
 
-/* grow every array of a table to hold cap entries (slots: cap rows) */
-static md_result md__grow_fields(md__field *f, int n, size_t old_count, size_t cap)
+/* grow every array of a table to hold cap entries (slots: cap rows). The new
+   entries are not cleared: whoever takes them fills them, and untouched
+   capacity costs no resident memory. */
+static md_result md__grow_fields(md__field *f, int n, size_t cap)
 {
     int k;
     for (k = 0; k < n; k++) {
         void *p = md__fget(f[k]), *q;
         if (!p) continue;
         q = MD_REALLOC(p, cap * f[k].size > 0 ? cap * f[k].size : 1);
-        if (!q) return MD_ERR_NOMEM;
-        if (cap > old_count) memset((char *)q + old_count * f[k].size, 0, (cap - old_count) * f[k].size);
+        if (!q) return MD_ERR_NOMEM; /* those done so far are only larger */
         md__fset(f[k], q);
     }
     return MD_OK;
+}
+
+/* capacity for need entries: exact for one large addition, an eighth more
+   than before for many small ones (amortised growth, little slack) */
+static int md__grow_cap(int cap, int need)
+{
+    int more = cap + cap / 8 + 16;
+    return need > more ? need : more;
 }
 
 static md_result md__reserve_a(md_model *m, int need)
@@ -1247,11 +1305,27 @@ static md_result md__reserve_a(md_model *m, int need)
     int n, cap;
     md_result r;
     if (need <= m->capA) return MD_OK;
-    cap = m->capA * 2 > need ? m->capA * 2 : need;
+    cap = md__grow_cap(m->capA, need);
     n = md__a_fields(m, f);
-    r = md__grow_fields(f, n, (size_t)m->capA, (size_t)cap);
+    r = md__grow_fields(f, n, (size_t)cap);
     if (r != MD_OK) return r;
     m->capA = cap;
+    return MD_OK;
+}
+
+/* room for need active elements: their arrays and rows of the slot arrays */
+static md_result md__reserve_m(md_model *m, int need)
+{
+    md__field f[MD__MAX_FIELDS];
+    int n, cap;
+    md_result r;
+    if (need <= m->capM) return MD_OK;
+    cap = md__grow_cap(m->capM, need);
+    n = md__m_fields(m, f);
+    if ((r = md__grow_fields(f, n, (size_t)cap)) != MD_OK) return r;
+    n = md__slot_fields(m, f, 0);
+    if ((r = md__grow_fields(f, n, (size_t)cap * m->nCol)) != MD_OK) return r;
+    m->capM = cap;
     return MD_OK;
 }
 
@@ -1345,7 +1419,7 @@ MD_API void md_model_free(md_model *m)
     n = md__slot_fields(m, f, 1); md__free_fields(f, n);
     MD_FREE(m->Mats); MD_FREE(m->cracks);
     MD_FREE(m->gridStart); MD_FREE(m->gridIds); MD_FREE(m->gridCell);
-    MD_FREE(m->rowScratch);
+    MD_FREE(m->rowScratch); MD_FREE(m->nMirror);
     md__groups_free(m);
     {
         md_log_fn log = m->log;
@@ -1354,6 +1428,25 @@ MD_API void md_model_free(md_model *m)
         m->log = log;
         m->log_user = user;
     }
+}
+
+MD_API size_t md_memory_bytes(const md_model *m)
+{
+    md__field f[MD__MAX_FIELDS];
+    md_model *w = (md_model *)m; /* the tables take addresses only; nothing is written */
+    size_t b = 0;
+    int n, k;
+    if (!m) return 0;
+    n = md__a_fields(w, f);
+    for (k = 0; k < n; k++) b += (size_t)m->capA * f[k].size;
+    n = md__m_fields(w, f);
+    for (k = 0; k < n; k++) b += (size_t)m->capM * f[k].size;
+    n = md__slot_fields(w, f, 0);
+    for (k = 0; k < n; k++) b += (size_t)m->capM * m->nCol * f[k].size;
+    if (m->nMirror) b += (size_t)m->mNum * m->nCol;
+    b += m->capGrid * sizeof(int) + m->capGridE * 2 * sizeof(int) + m->capScratch;
+    b += (size_t)m->nMat * sizeof(md_material) + (size_t)m->capCrack * sizeof(md_crack);
+    return b;
 }
 
 MD_API md_result md_add_material(md_model *m, const md_material *mat, int *id)
@@ -1424,7 +1517,7 @@ static void md__init_active(md_model *m, int i)
     md__element_mass(m, i);
     m->mVX[i] = m->mVY[i] = m->mVZ[i] = 0;
     m->mAX[i] = m->mAY[i] = m->mAZ[i] = 0;
-    m->mVFX[i] = m->mVFY[i] = m->mVFZ[i] = 0;
+    if (m->mVFX) m->mVFX[i] = m->mVFY[i] = m->mVFZ[i] = 0;
     m->mFix[i] = (unsigned char)(m->dims == 2 ? 2 : 0);
     m->rowEvent[i] = 0;
     if (m->track_energy) {
@@ -1455,7 +1548,7 @@ static void md__slot_clear(md_model *m, size_t s)
 {
     m->nBall[s] = m->aNum - 1;
     m->cFilter[s] = m->tFilter[s] = 0;
-    m->nFn[s] = 0;
+    m->nFnX[s] = m->nFnY[s] = m->nFnZ[s] = 0;
     if (m->bFilter) { m->bFilter[s] = 0; m->nBreak[s] = 0; m->nBondRate[s] = 1; }
     if (m->nFsX) m->nFsX[s] = m->nFsY[s] = m->nFsZ[s] = 0;
     if (m->nClump) m->nClump[s] = 0;
@@ -1463,7 +1556,7 @@ static void md__slot_clear(md_model *m, size_t s)
 
 static void md__copy_slot_mirrored(md_model *m, size_t to, size_t from)
 {
-    m->nFn[to] = m->nFn[from];
+    m->nFnX[to] = -m->nFnX[from]; m->nFnY[to] = -m->nFnY[from]; m->nFnZ[to] = -m->nFnZ[from];
     if (m->bFilter) { m->bFilter[to] = m->bFilter[from]; m->nBondRate[to] = m->nBondRate[from]; }
     if (m->nFsX) { m->nFsX[to] = -m->nFsX[from]; m->nFsY[to] = -m->nFsY[from]; m->nFsZ[to] = -m->nFsZ[from]; }
     if (m->nClump) m->nClump[to] = m->nClump[from];
@@ -1471,7 +1564,7 @@ static void md__copy_slot_mirrored(md_model *m, size_t to, size_t from)
 
 static md_result md__rebuild(md_model *m);
 static md_result md__ensure_rows(md_model *m);
-static int md__prime(md_model *m);
+static md_result md__prime(md_model *m);
 static md_result md__log_cracks(md_model *m);
 static void md__renumber_extra(md_model *m, const int *old2new, int aOld);
 
@@ -1633,7 +1726,22 @@ MD_API md_result md_add_elements(md_model *m, const md_obj *obj, int mat_id,
         for (s = 0; s < ns; s++)
             if (m->nBall[s] == vOld) m->nBall[s] = m->aNum - 1;
     }
-    if (kind == MD_MODEL) {
+    if (kind == MD_MODEL && mOld == vOld) {
+        /* no walls yet: the new elements already hold the ids mOld.., so they
+           join the actives in place, without renumbering (no second copy) */
+        size_t s;
+        if (md__reserve_m(m, mOld + n) != MD_OK) {
+            for (s = 0; m->nBall && s < (size_t)mOld * m->nCol; s++)
+                if (m->nBall[s] == m->aNum - 1) m->nBall[s] = vOld;
+            m->aNum = aOld;
+            md__update_virtual(m);
+            return md__fail(m, MD_ERR_NOMEM, "md_add_elements: out of memory");
+        }
+        m->mNum = mOld + n;
+        for (e = mOld; e < m->mNum; e++) md__init_active(m, e);
+        for (s = (size_t)mOld * m->nCol; m->nBall && s < (size_t)m->mNum * m->nCol; s++) md__slot_clear(m, s);
+        first = mOld;
+    } else if (kind == MD_MODEL) {
         int *old2new = (int *)md__alloc((size_t)m->aNum, sizeof(int));
         if (!old2new) r = MD_ERR_NOMEM;
         else {
@@ -1766,8 +1874,7 @@ MD_API md_result md_move_elements(md_model *m, int n, const int *ids,
     if (m->needPrime && m->mNum > 0) {
         md_result r = md__ensure_rows(m);
         if (r != MD_OK) return md__fail(m, r, "md_move_elements: out of memory building nBall");
-        if (md__prime(m) > 0 && md__log_cracks(m) != MD_OK)
-            return md__fail(m, MD_ERR_NOMEM, "md_move_elements: out of memory for the crack log");
+        if ((r = md__prime(m)) != MD_OK) return r;
     }
     for (e = 0; e < n; e++) {
         /* book the displacement the position really made: with float
@@ -1879,6 +1986,19 @@ static md_result md__grid_build(md_model *m)
     return MD_OK;
 }
 
+/* index of the first id >= i in an ascending row of W ids (branch free: the
+   steps depend only on W, so they are predicted) */
+MD__INLINE int md__lower_bound(const int *row, int W, int i)
+{
+    int lo = 0, n = W;
+    while (n > 1) {
+        const int half = n / 2;
+        lo = row[lo + half - 1] < i ? lo + half : lo;
+        n -= half;
+    }
+    return lo + (row[lo] < i);
+}
+
 /* is j within the search range of i (gap < dSide)? */
 MD__INLINE int md__in_range(const md_model *m, int i, int j)
 {
@@ -1925,7 +2045,7 @@ MD__INLINE int md__slot_kept(const md_model *m, size_t s)
 /* count of row i after a rebuild: grid candidates + kept slots out of range */
 static int md__row_count(const md_model *m, int i)
 {
-    int n = md__row_candidates(m, i, NULL, 0), s, W = m->nCol;
+    int n = md__row_candidates(m, i, NULL, 0), s, W = m->nBall ? m->nCol : 0;
     for (s = 0; s < W; s++) {
         size_t a = (size_t)i * W + s;
         int j = m->nBall[a];
@@ -1973,13 +2093,15 @@ static md_result md__ensure_slots(md_model *m)
     m->nBall = (int *)md__alloc(n, sizeof(int));
     m->cFilter = (unsigned char *)md__calloc(n, 1);
     m->tFilter = (unsigned char *)md__calloc(n, 1);
-    m->nFn = (md_real *)md__calloc(n, sizeof(md_real));
+    m->nFnX = (md_real *)md__calloc(n, sizeof(md_real));
+    m->nFnY = (md_real *)md__calloc(n, sizeof(md_real));
+    m->nFnZ = (md_real *)md__calloc(n, sizeof(md_real));
     if (m->shear) {
         m->nFsX = (md_real *)md__calloc(n, sizeof(md_real));
         m->nFsY = (md_real *)md__calloc(n, sizeof(md_real));
         m->nFsZ = (md_real *)md__calloc(n, sizeof(md_real));
     }
-    if (!m->nBall || !m->cFilter || !m->tFilter || !m->nFn ||
+    if (!m->nBall || !m->cFilter || !m->tFilter || !m->nFnX || !m->nFnY || !m->nFnZ ||
         (m->shear && (!m->nFsX || !m->nFsY || !m->nFsZ))) {
         md__field f[MD__MAX_FIELDS];
         int nf = md__slot_fields(m, f, 1);
@@ -2047,6 +2169,31 @@ static void md__row_update(md_model *m, int i, unsigned char *scratch)
     }
 }
 
+/* nMirror: for each slot (i, s) with an active neighbour j, the slot of i in
+   row j, so the fast kernel writes a pair's mirror without a search. One
+   byte a slot; rows wider than 255 go without (the kernel searches). */
+static md_result md__mirror_build(md_model *m)
+{
+    const int W = m->nCol;
+    const size_t n = (size_t)m->mNum * W;
+    unsigned char *p;
+    int i;
+    if (W > 255 || n == 0) { MD_FREE(m->nMirror); m->nMirror = NULL; return MD_OK; }
+    p = (unsigned char *)MD_REALLOC(m->nMirror, n);
+    if (!p) { MD_FREE(m->nMirror); m->nMirror = NULL; return MD_ERR_NOMEM; }
+    m->nMirror = p;
+    MD__OMP_FOR
+    for (i = 0; i < m->mNum; i++) {
+        int s;
+        for (s = 0; s < W; s++) {
+            const size_t a = (size_t)i * W + s;
+            const int j = m->nBall[a];
+            m->nMirror[a] = (unsigned char)(j < m->mNum ? md__lower_bound(m->nBall + (size_t)j * W, W, i) : 0);
+        }
+    }
+    return MD_OK;
+}
+
 static md_result md__rebuild(md_model *m)
 {
     md__field f[MD__MAX_FIELDS];
@@ -2054,7 +2201,6 @@ static md_result md__rebuild(md_model *m)
     size_t per, rec = 0;
     md_result r;
     if (m->mNum > 0) {
-        if ((r = md__ensure_slots(m)) != MD_OK) return r;
         if ((r = md__grid_build(m)) != MD_OK) return r;
         MD__OMP_FOR_MAX(maxc)
         for (i = 0; i < m->mNum; i++) {
@@ -2062,6 +2208,8 @@ static md_result md__rebuild(md_model *m)
             if (c > maxc) maxc = c;
         }
         if (maxc < 1) maxc = 1;
+        if (!m->nBall) m->nCol = maxc; /* first build: allocate at the final width */
+        if ((r = md__ensure_slots(m)) != MD_OK) return r;
         if (maxc > m->nCol && (r = md__restride(m, maxc)) != MD_OK) return r;
         nf = md__slot_fields(m, f, 0);
         for (i = 0; i < nf; i++) rec += f[i].size;
@@ -2085,6 +2233,7 @@ static md_result md__rebuild(md_model *m)
             for (row = 0; row < m->mNum; row++) md__row_update(m, row, mine);
         }
         if (maxc < m->nCol && (r = md__restride(m, maxc)) != MD_OK) return r;
+        if ((r = md__mirror_build(m)) != MD_OK) return r;
     }
     for (e = 0; e < m->aNum; e++) { m->aX0[e] = m->aX[e]; m->aY0[e] = m->aY[e]; m->aZ0[e] = m->aZ[e]; }
     m->needRebuild = 0;
@@ -2222,8 +2371,7 @@ static md_result md__log_cracks(md_model *m)
     int i, s, W = m->nCol;
     md_result r = MD_OK;
     for (i = 0; i < m->mNum; i++) {
-        if (!m->rowEvent[i]) continue;
-        m->rowEvent[i] = 0;
+        if (!m->rowEvent[i]) continue; /* md_step clears rowEvent */
         for (s = 0; s < W; s++) {
             size_t a = (size_t)i * W + s;
             int j = m->nBall[a];
@@ -2253,420 +2401,560 @@ static md_result md__log_cracks(md_model *m)
 /* ==========================================================================
    8. Contact law: linear elastic bonded (the row kernel)
    ========================================================================== */
-/* What one row returns: the contact force on its element and the energy its
-   slots turned into heat or took from explicit moves this step. Heats of a
-   pair of actives are split half to each row (both rows compute the pair);
-   a pair with a wall is computed once, by the active's row, in full. */
+/* One law, md__law, gives the new state of a slot. Two kernels walk the
+   neighbour matrix with it:
+   - the reference kernel (md__row_ref) takes every slot of every row, each
+     row on its own: the plain reading of MODEL.md 3. Rows i and j compute
+     their pair twice and get exact opposites, because every step of the law
+     is even or odd under swapping i and j and IEEE rounding is symmetric
+     (fl(-a) = -fl(a)).
+   - the fast kernel (md__row_pairs, driven from section 9) computes each pair
+     once, in the row of its lower id (a wall pair in the active's row), and
+     adds the opposite force to the other row's sum, which receives its slots
+     in slot order (or writes the mirror slot, summed in slot order later).
+     Same operations on the same values in the same order: the same bits.
+   A pair's heats and the work of explicit moves on it are booked to the row
+   that owns the pair (the lower id, or the active of a wall pair) in both
+   kernels, so per-element accounts do not depend on the thread count. */
+
+/* The arrays the law reads and writes, copied out of the model into a local
+   once per pass: a local copy cannot be aliased by the kernel's stores (a
+   store to cFilter, a char, could alias any field of *m and force reloads). */
+typedef struct md__hot {
+    const md_real *aX, *aY, *aZ, *aR, *aKN, *aKS, *aMUp, *aBF, *aFS0;
+    const md_real *aDX, *aDY, *aDZ, *aMX, *aMY, *aMZ, *nBondRate, *nClump;
+    const int *nBall;
+    const unsigned char *nMirror;
+    md_real *nFnX, *nFnY, *nFnZ, *nFsX, *nFsY, *nFsZ;
+    unsigned char *cFilter, *tFilter, *bFilter, *nBreak;
+    md_real *fX, *fY, *fZ; /* mAX..: the fast kernel's force sums, see md_step */
+    unsigned char *rowEvent;
+    md_real dSide;
+    int mNum, W;
+} md__hot;
+
+MD__INLINE md__hot md__hot_of(md_model *m)
+{
+    md__hot h;
+    h.aX = m->aX; h.aY = m->aY; h.aZ = m->aZ; h.aR = m->aR; h.aKN = m->aKN; h.aKS = m->aKS;
+    h.aMUp = m->aMUp; h.aBF = m->aBF; h.aFS0 = m->aFS0;
+    h.aDX = m->aDX; h.aDY = m->aDY; h.aDZ = m->aDZ; h.aMX = m->aMX; h.aMY = m->aMY; h.aMZ = m->aMZ;
+    h.nBondRate = m->nBondRate; h.nClump = m->nClump; h.nBall = m->nBall; h.nMirror = m->nMirror;
+    h.nFnX = m->nFnX; h.nFnY = m->nFnY; h.nFnZ = m->nFnZ;
+    h.nFsX = m->nFsX; h.nFsY = m->nFsY; h.nFsZ = m->nFsZ;
+    h.cFilter = m->cFilter; h.tFilter = m->tFilter; h.bFilter = m->bFilter; h.nBreak = m->nBreak;
+    h.fX = m->mAX; h.fY = m->mAY; h.fZ = m->mAZ; h.rowEvent = m->rowEvent;
+    h.dSide = (md_real)m->dSide; h.mNum = m->mNum; h.W = m->nCol;
+    return h;
+}
+
+/* the row element's own values, read once per row */
+typedef struct md__self {
+    md_real x, y, z, r, kn, ks, mu, bf, fs0, dx, dy, dz, mx, my, mz;
+} md__self;
+
+MD__INLINE md__self md__self_of(const md__hot *h, int i)
+{
+    md__self e;
+    e.x = h->aX[i]; e.y = h->aY[i]; e.z = h->aZ[i]; e.r = h->aR[i];
+    e.kn = h->aKN[i]; e.ks = h->aKS[i]; e.mu = h->aMUp[i]; e.bf = h->aBF[i]; e.fs0 = h->aFS0[i];
+    e.dx = h->aDX[i]; e.dy = h->aDY[i]; e.dz = h->aDZ[i];
+    e.mx = h->aMX[i]; e.my = h->aMY[i]; e.mz = h->aMZ[i];
+    return e;
+}
+
+/* the new state of a slot, seen from the row element */
+typedef struct md__slot_new {
+    md_real Fn, nx, ny, nz;  /* normal force Fn along the unit normal n (to j) */
+    md_real tx, ty, tz;      /* shear force */
+    int bonded, brk;         /* bond after the step; crack type of this step or 0 */
+} md__slot_new;
+
+/* what a row books: its contact force, and the heats and move work of the
+   pairs it owns */
 typedef struct md__row_acc {
     md_real fx, fy, fz;
     md_real heat_friction, heat_tensile, heat_shear, work;
     int events;
 } md__row_acc;
 
-/* The flags of the kernels below are compile-time constants at every call,
-   so each combination compiles to its own loop without the unused parts
-   (pay only for what the scene uses):
-     BOND  bond arrays exist          SHEAR  tangential springs on
-     CLUMP clump overlaps exist       MOVED  something was moved explicitly */
-
-/* One slot, the plain way: the law of MODEL.md 3 written out with branches.
-   This is the reference kernel, and the fast kernel's path for slots whose
-   bond breaks. Adds the slot's force and energies to *acc. */
-MD__INLINE void md__slot_ref(md_model *m, int i, size_t a, md__row_acc *acc,
-                             const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
+/* Heat of a bond breaking in this step: the energy it held at the start of
+   the step, plus the work done on it during the step (trapezoid of its old
+   force and the force it still transmits, over the full relative
+   displacement, explicit moves included), less the energy it keeps. The
+   integrator and the move work use the same trapezoid, so the budget closes
+   across cracks as it does in an ordinary step. */
+MD__INLINE md_real md__break_heat(const md__hot *h, const md__self *me, size_t a, int j, md_real Kn, md_real Ks,
+                                  md_real Fn, md_real nx, md_real ny, md_real nz,
+                                  md_real tx, md_real ty, md_real tz, const int SHEAR)
 {
-    const int j = m->nBall[a], mNum = m->mNum;
-    const md_real dx = m->aX[j] - m->aX[i], dy = m->aY[j] - m->aY[i], dz = m->aZ[j] - m->aZ[i];
-    const md_real L = sqrt(dx * dx + dy * dy + dz * dz);
-    const md_real inv = L > 0 ? 1 / L : 0;
-    const md_real nx = dx * inv, ny = dy * inv, nz = dz * inv;
-    const md_real gap = L - (m->aR[i] + m->aR[j]);
-    const md_real Xn = CLUMP ? gap + m->nClump[a] : gap;
-    const md_real kni = m->aKN[i], knj = m->aKN[j], kns = kni + knj;
-    const md_real Kn = kns > 0 ? kni * knj / kns : 0;
-    const md_real w = j < mNum ? (md_real)0.5 : (md_real)1;
-    const int comp = Xn < -MD__COMPRESSION_EPS;
-    int bonded = BOND ? m->bFilter[a] : 0;
-    md_real Fn = (comp || bonded) ? Kn * Xn : 0;
-    md_real tx = 0, ty = 0, tz = 0, ox = 0, oy = 0, oz = 0, ux = 0, uy = 0, uz = 0, Ks = 0;
-    md_real wx, wy, wz; /* the force a mover works against: before any break */
-    if (SHEAR) {
-        const md_real ksi = m->aKS[i], ksj = m->aKS[j], kss = ksi + ksj;
-        md_real p, un;
-        Ks = kss > 0 ? ksi * ksj / kss : 0;
-        /* old shear force turned into the present contact plane */
-        ox = m->nFsX[a]; oy = m->nFsY[a]; oz = m->nFsZ[a];
-        p = ox * nx + oy * ny + oz * nz;
-        ox -= p * nx; oy -= p * ny; oz -= p * nz;
-        /* tangential part of j's displacement relative to i in this step */
-        ux = m->aDX[j] - m->aDX[i]; uy = m->aDY[j] - m->aDY[i]; uz = m->aDZ[j] - m->aDZ[i];
-        un = ux * nx + uy * ny + uz * nz;
-        ux -= un * nx; uy -= un * ny; uz -= un * nz;
-        if (comp || bonded) { tx = ox + Ks * ux; ty = oy + Ks * uy; tz = oz + Ks * uz; }
+    const md_real fx0 = h->nFnX[a], fy0 = h->nFnY[a], fz0 = h->nFnZ[a];
+    const md_real sx0 = SHEAR ? h->nFsX[a] : 0, sy0 = SHEAR ? h->nFsY[a] : 0, sz0 = SHEAR ? h->nFsZ[a] : 0;
+    const md_real ux = h->aDX[j] - me->dx, uy = h->aDY[j] - me->dy, uz = h->aDZ[j] - me->dz;
+    md_real e_old = 0, e_new = 0, w;
+    if (Kn > 0) { e_old += (md_real)0.5 * (fx0 * fx0 + fy0 * fy0 + fz0 * fz0) / Kn; e_new += (md_real)0.5 * Fn * Fn / Kn; }
+    if (Ks > 0) {
+        e_old += (md_real)0.5 * (sx0 * sx0 + sy0 * sy0 + sz0 * sz0) / Ks;
+        e_new += (md_real)0.5 * (tx * tx + ty * ty + tz * tz) / Ks;
     }
-    wx = Fn * nx + tx; wy = Fn * ny + ty; wz = Fn * nz + tz;
-    if (BOND && bonded) {
-        const md_real rate = m->nBondRate[a];
-        const md_real Fb = md__minr(m->aBF[i], m->aBF[j]) * rate;
-        const md_real t2 = tx * tx + ty * ty + tz * tz;
-        if (Fn >= Fb || gap > (md_real)m->dSide) { /* tensile crack: all stored energy to heat */
-            acc->heat_tensile += w * ((Kn > 0 ? (md_real)0.5 * Fn * Fn / Kn : 0) + (Ks > 0 ? (md_real)0.5 * t2 / Ks : 0));
-            Fn = 0; tx = ty = tz = 0;
-            m->bFilter[a] = 0; m->nBreak[a] = MD_CRACK_TENSILE; acc->events++;
-            bonded = 0;
-        } else if (SHEAR) {
-            const md_real fric = comp ? -md__minr(m->aMUp[i], m->aMUp[j]) * Fn : 0;
-            const md_real cap = md__minr(m->aFS0[i], m->aFS0[j]) * rate + fric;
-            if (t2 > cap * cap) { /* shear crack: keeps only the frictional part */
-                md_real keep = comp ? fric / sqrt(t2) : 0, e;
-                e = Ks > 0 ? (md_real)0.5 * t2 * (1 - keep * keep) / Ks : 0;
-                if (!comp) { e += Kn > 0 ? (md_real)0.5 * Fn * Fn / Kn : 0; Fn = 0; }
-                acc->heat_shear += w * e;
-                tx *= keep; ty *= keep; tz *= keep;
-                m->bFilter[a] = 0; m->nBreak[a] = MD_CRACK_SHEAR; acc->events++;
-                bonded = 0;
+    w = (md_real)0.5 * ((fx0 + sx0 + Fn * nx + tx) * ux + (fy0 + sy0 + Fn * ny + ty) * uy + (fz0 + sz0 + Fn * nz + tz) * uz);
+    return e_old + w - e_new;
+}
+
+/* The flags of the kernels are compile-time constants at every call, so each
+   combination compiles to its own loop without the unused parts:
+     BOND  bond arrays exist          SHEAR  tangential springs on
+     CLUMP clump overlaps exist       MOVED  something was moved explicitly
+   The law for slot a (neighbour j) of the row element me, on the state stored
+   in slot a. OWN: this row books the pair's heats and work. Branches are on
+   rare events (sliding, breaking), so the common contact is straight code. */
+MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int OWN,
+                       md__slot_new *o, md__row_acc *acc,
+                       const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
+{
+    const int j = h->nBall[a];
+    const md_real dx = h->aX[j] - me->x, dy = h->aY[j] - me->y, dz = h->aZ[j] - me->z;
+    const md_real d2 = dx * dx + dy * dy + dz * dz, rsum = me->r + h->aR[j];
+    const int bonded0 = BOND ? h->bFilter[a] : 0;
+    md_real Fn = 0, nx = 0, ny = 0, nz = 0, tx = 0, ty = 0, tz = 0;
+    int bonded = bonded0, brk = 0, act = 0;
+    /* a gap for sure (d^2 above rsum^2 by far more than rounding): no force,
+       no square root; otherwise the exact test on Xn */
+    if (bonded0 || CLUMP || !(d2 > rsum * rsum * (1 + (md_real)1e-9))) {
+        const md_real L = sqrt(d2), inv = L > 0 ? 1 / L : 0;
+        const md_real gap = L - rsum, Xn = CLUMP ? gap + h->nClump[a] : gap;
+        const int comp = Xn < -MD__COMPRESSION_EPS;
+        act = comp || bonded0;
+        if (act) {
+            const md_real knj = h->aKN[j], kns = me->kn + knj;
+            const md_real Kn = kns > 0 ? me->kn * knj / kns : 0;
+            md_real ox = 0, oy = 0, oz = 0, ux = 0, uy = 0, uz = 0, Ks = 0;
+            nx = dx * inv; ny = dy * inv; nz = dz * inv;
+            Fn = Kn * Xn;
+            if (SHEAR) {
+                const md_real ksj = h->aKS[j], kss = me->ks + ksj;
+                md_real p, un;
+                Ks = kss > 0 ? me->ks * ksj / kss : 0;
+                /* old shear force turned into the present contact plane */
+                ox = h->nFsX[a]; oy = h->nFsY[a]; oz = h->nFsZ[a];
+                p = ox * nx + oy * ny + oz * nz;
+                ox -= p * nx; oy -= p * ny; oz -= p * nz;
+                /* tangential part of j's displacement relative to i in this step */
+                ux = h->aDX[j] - me->dx; uy = h->aDY[j] - me->dy; uz = h->aDZ[j] - me->dz;
+                un = ux * nx + uy * ny + uz * nz;
+                ux -= un * nx; uy -= un * ny; uz -= un * nz;
+                tx = ox + Ks * ux; ty = oy + Ks * uy; tz = oz + Ks * uz;
+            }
+            if (BOND && bonded) {
+                const md_real rate = h->nBondRate[a];
+                const md_real Fb = md__minr(me->bf, h->aBF[j]) * rate;
+                const md_real t2 = tx * tx + ty * ty + tz * tz;
+                if (Fn >= Fb || gap > h->dSide) { /* tensile crack: it lets go of everything */
+                    Fn = 0; tx = ty = tz = 0;
+                    brk = MD_CRACK_TENSILE;
+                } else if (SHEAR) {
+                    const md_real fric = comp ? -md__minr(me->mu, h->aMUp[j]) * Fn : 0;
+                    const md_real cap = md__minr(me->fs0, h->aFS0[j]) * rate + fric;
+                    if (t2 > cap * cap) { /* shear crack: keeps only the frictional part */
+                        const md_real keep = comp ? fric / sqrt(t2) : 0;
+                        if (!comp) Fn = 0;
+                        tx *= keep; ty *= keep; tz *= keep;
+                        brk = MD_CRACK_SHEAR;
+                    }
+                }
+                if (brk) {
+                    bonded = 0;
+                    acc->events++;
+                    if (OWN) {
+                        const md_real e = md__break_heat(h, me, a, j, Kn, Ks, Fn, nx, ny, nz, tx, ty, tz, SHEAR);
+                        if (brk == MD_CRACK_TENSILE) acc->heat_tensile += e;
+                        else acc->heat_shear += e;
+                    }
+                }
+            } else if (SHEAR) { /* Coulomb sliding (here comp holds) */
+                const md_real cap = -md__minr(me->mu, h->aMUp[j]) * Fn;
+                const md_real t2 = tx * tx + ty * ty + tz * tz;
+                if (t2 > cap * cap) {
+                    const md_real k = cap / sqrt(t2);
+                    tx *= k; ty *= k; tz *= k;
+                    /* heat = work put into the spring - change of its energy */
+                    if (OWN && Ks > 0)
+                        acc->heat_friction += (md_real)0.5 * ((ox + tx) * ux + (oy + ty) * uy + (oz + tz) * uz) -
+                                              (md_real)0.5 * (tx * tx + ty * ty + tz * tz - ox * ox - oy * oy - oz * oz) / Ks;
+                }
             }
         }
-    } else if (SHEAR && comp) { /* Coulomb sliding */
-        const md_real cap = -md__minr(m->aMUp[i], m->aMUp[j]) * Fn;
-        const md_real t2 = tx * tx + ty * ty + tz * tz;
-        if (t2 > cap * cap) {
-            const md_real k = cap / sqrt(t2);
-            tx *= k; ty *= k; tz *= k;
-            /* heat = work put into the spring - change of its energy */
-            if (Ks > 0)
-                acc->heat_friction += w * ((md_real)0.5 * ((ox + tx) * ux + (oy + ty) * uy + (oz + tz) * uz) -
-                                           (md_real)0.5 * (tx * tx + ty * ty + tz * tz - ox * ox - oy * oy - oz * oz) / Ks);
-        }
     }
-    if (MOVED) { /* work of explicit moves, trapezoid of old and new slot force */
-        const md_real mxr = (j < mNum ? 0 : m->aMX[j]) - m->aMX[i];
-        const md_real myr = (j < mNum ? 0 : m->aMY[j]) - m->aMY[i];
-        const md_real mzr = (j < mNum ? 0 : m->aMZ[j]) - m->aMZ[i];
-        md_real gx = m->nFn[a] * nx + wx, gy = m->nFn[a] * ny + wy, gz = m->nFn[a] * nz + wz;
-        if (SHEAR) { gx += m->nFsX[a]; gy += m->nFsY[a]; gz += m->nFsZ[a]; }
+    if (MOVED && OWN) {
+        /* work of explicit moves on the pair: trapezoid of old and new force on i */
+        const md_real mxr = h->aMX[j] - me->mx, myr = h->aMY[j] - me->my, mzr = h->aMZ[j] - me->mz;
+        md_real gx = h->nFnX[a] + Fn * nx, gy = h->nFnY[a] + Fn * ny, gz = h->nFnZ[a] + Fn * nz;
+        if (SHEAR) { gx += h->nFsX[a] + tx; gy += h->nFsY[a] + ty; gz += h->nFsZ[a] + tz; }
         acc->work += (md_real)0.5 * (gx * mxr + gy * myr + gz * mzr);
     }
-    m->nFn[a] = Fn;
-    if (SHEAR) { m->nFsX[a] = tx; m->nFsY[a] = ty; m->nFsZ[a] = tz; }
-    m->cFilter[a] = (unsigned char)(Fn < 0);
-    m->tFilter[a] = (unsigned char)(bonded && Fn > 0);
-    acc->fx += Fn * nx + tx;
-    acc->fy += Fn * ny + ty;
-    acc->fz += Fn * nz + tz;
+    o->Fn = Fn; o->nx = nx; o->ny = ny; o->nz = nz;
+    o->tx = tx; o->ty = ty; o->tz = tz;
+    o->bonded = bonded; o->brk = brk;
+    return act;
 }
 
-/* the reference kernel: every slot through md__slot_ref, in slot order */
-MD__INLINE void md__row_ref(md_model *m, int i, md__row_acc *acc,
+/* was the slot's stored state all zero (then so is its mirror's)? The bits
+   are or-ed, so the test is one branch; the shift drops the sign of -0. */
+MD__INLINE uint64_t md__real_bits(md_real x)
+{
+    double d = (double)x;
+    uint64_t u;
+    memcpy(&u, &d, sizeof u);
+    return u;
+}
+
+MD__INLINE int md__slot_idle(const md__hot *h, size_t a, const int SHEAR)
+{
+    uint64_t u = md__real_bits(h->nFnX[a]) | md__real_bits(h->nFnY[a]) | md__real_bits(h->nFnZ[a]);
+    if (SHEAR) u |= md__real_bits(h->nFsX[a]) | md__real_bits(h->nFsY[a]) | md__real_bits(h->nFsZ[a]);
+    return (u << 1) == 0;
+}
+
+/* store the new state in slot a, as seen from the row element (sg = 1) or
+   from the neighbour (sg = -1: the mirror slot; negation is exact) */
+MD__INLINE void md__slot_store(const md__hot *h, size_t a, const md__slot_new *o, const md_real sg,
+                               const int BOND, const int SHEAR)
+{
+    h->nFnX[a] = sg * (o->Fn * o->nx); h->nFnY[a] = sg * (o->Fn * o->ny); h->nFnZ[a] = sg * (o->Fn * o->nz);
+    if (SHEAR) { h->nFsX[a] = sg * o->tx; h->nFsY[a] = sg * o->ty; h->nFsZ[a] = sg * o->tz; }
+    h->cFilter[a] = (unsigned char)(o->Fn < 0);
+    h->tFilter[a] = (unsigned char)(o->bonded && o->Fn > 0);
+    if (BOND) {
+        h->bFilter[a] = (unsigned char)o->bonded;
+        if (o->brk && sg > 0) h->nBreak[a] = (unsigned char)o->brk; /* logged from this row */
+    }
+}
+
+/* the reference kernel: every slot through the law, in slot order; the row
+   owns a slot when j is a wall or j > i */
+MD__INLINE void md__row_ref(const md__hot *h, int i, md__row_acc *acc,
                             const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
 {
-    const size_t base = (size_t)i * m->nCol;
+    const size_t base = (size_t)i * h->W;
+    const md__self me = md__self_of(h, i);
     int s;
     memset(acc, 0, sizeof *acc);
-    for (s = 0; s < m->nCol; s++) md__slot_ref(m, i, base + s, acc, BOND, SHEAR, CLUMP, MOVED);
+    for (s = 0; s < h->W; s++) {
+        const size_t a = base + s;
+        const int j = h->nBall[a];
+        md__slot_new o;
+        if (j > i) md__law(h, &me, a, 1, &o, acc, BOND, SHEAR, CLUMP, MOVED);
+        else md__law(h, &me, a, 0, &o, acc, BOND, SHEAR, CLUMP, MOVED);
+        md__slot_store(h, a, &o, 1, BOND, SHEAR);
+        acc->fx += o.Fn * o.nx + o.tx;
+        acc->fy += o.Fn * o.ny + o.ty;
+        acc->fz += o.Fn * o.nz + o.tz;
+    }
 }
 
-/* The fast kernel, same law in two phases. Phase A runs over the row without
-   branches, so the compiler vectorises it: geometry, normal force, shear
-   spring with Coulomb sliding, the slot's force into a row buffer. A slot
-   whose bond breaks this step is only flagged (its state left as it was).
-   Phase B sums the buffer in slot order (the same additions in the same
-   order as the reference kernel, so the same bits) and sends flagged slots
-   through md__slot_ref. */
-
-/* the row element's own values, read once */
-typedef struct md__row_self {
-    md_real x, y, z, r, kn, ks, mu, bf, fs0, dx, dy, dz, mx, my, mz, dSide;
-    int mNum;
-} md__row_self;
-
-/* Phase A. Every array is a parameter with restrict, which is what lets the
-   compiler vectorise the gathers (aX[j] ...) next to the slot stores.
-   out holds 6 arrays of W: force x, y, z, friction heat, move work, flag. */
-MD__INLINE void md__phase_a(const int W, const md__row_self self, const int *MD_RESTRICT nb,
-                            const md_real *MD_RESTRICT aX, const md_real *MD_RESTRICT aY,
-                            const md_real *MD_RESTRICT aZ, const md_real *MD_RESTRICT aR,
-                            const md_real *MD_RESTRICT aKN, const md_real *MD_RESTRICT aKS,
-                            const md_real *MD_RESTRICT aMUp, const md_real *MD_RESTRICT aBF,
-                            const md_real *MD_RESTRICT aFS0, const md_real *MD_RESTRICT aDX,
-                            const md_real *MD_RESTRICT aDY, const md_real *MD_RESTRICT aDZ,
-                            const md_real *MD_RESTRICT aMX, const md_real *MD_RESTRICT aMY,
-                            const md_real *MD_RESTRICT aMZ, const unsigned char *MD_RESTRICT bF,
-                            const md_real *MD_RESTRICT rate, const md_real *MD_RESTRICT clump,
-                            md_real *MD_RESTRICT nFn, md_real *MD_RESTRICT FsX,
-                            md_real *MD_RESTRICT FsY, md_real *MD_RESTRICT FsZ,
-                            md_real *MD_RESTRICT out,
-                            const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
+/* flag row j as part of a crack this step; rows of two threads may flag the
+   same j, so the store is atomic (an integer, once per crack) */
+MD__INLINE void md__mark_event(unsigned char *rowEvent, int j)
 {
-    md_real *MD_RESTRICT bx = out, *MD_RESTRICT by = out + W, *MD_RESTRICT bz = out + 2 * W;
-    md_real *MD_RESTRICT bh = out + 3 * W, *MD_RESTRICT bw = out + 4 * W, *MD_RESTRICT bk = out + 5 * W;
-    const md_real xi = self.x, yi = self.y, zi = self.z, ri = self.r, kni = self.kn, ksi = self.ks;
-    const md_real mui = self.mu, bfi = self.bf, fsi = self.fs0;
+#ifdef _OPENMP
+#pragma omp atomic write
+#endif
+    rowEvent[j] = 1;
+}
+
+/* Does row j's force collect in fX[j] as its pairs are computed? Yes when
+   all of its lower neighbours are rows of the same block [k0, k1): they run
+   before j, in ascending order, so fX[j] receives their forces in slot order.
+   Otherwise (a neighbour in another thread's block) j is summed from its
+   slots after the barrier, and its pairs write its mirror slots at once. */
+MD__INLINE int md__direct(const md__hot *h, int j, int k0, int k1)
+{
+    return j < k1 && h->nBall[(size_t)j * h->W] >= k0;
+}
+
+/* Fast kernel: the pairs row i owns (its slots with j > i, a suffix of the
+   ascending row), written to slot (i, s). The force on i adds to acc, which
+   starts from fX[i] (what lower rows sent); the opposite force goes to fX[j],
+   or, for a j summed later, into the mirror slot (j, nMirror). Mirror slots
+   of direct rows are written once per md_step call (md__mirror_sync); a
+   breaking bond clears its mirror's bFilter at once, since a rebuild reads
+   it. No two rows write the same slot or sum. A slot that stays without
+   force (a gap, before and after) writes nothing and adds nothing. */
+MD__INLINE void md__row_pairs(const md__hot *h, int i, int k0, int k1, md__row_acc *acc,
+                              const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
+{
+    const int W = h->W;
+    const size_t base = (size_t)i * W;
+    const md__self me = md__self_of(h, i);
     int s;
-    for (s = 0; s < W; s++) { /* no branches: bitwise & |, selects, safe divisors */
-        const int j = nb[s];
-        const md_real dx = aX[j] - xi, dy = aY[j] - yi, dz = aZ[j] - zi;
-        const md_real L = sqrt(dx * dx + dy * dy + dz * dz);
-        const md_real inv = L > 0 ? 1 / (L > 0 ? L : 1) : 0;
-        const md_real nx = dx * inv, ny = dy * inv, nz = dz * inv;
-        const md_real gap = L - (ri + aR[j]);
-        const md_real Xn = CLUMP ? gap + clump[s] : gap;
-        const md_real knj = aKN[j], kns = kni + knj;
-        const md_real Kn = kns > 0 ? kni * knj / (kns > 0 ? kns : 1) : 0;
-        const md_real w = j < self.mNum ? (md_real)0.5 : (md_real)1;
-        const int comp = Xn < -MD__COMPRESSION_EPS;
-        const int bonded = BOND ? bF[s] != 0 : 0;
-        const int act = comp | bonded;
-        const md_real Fn = act ? Kn * Xn : 0;
-        md_real tx = 0, ty = 0, tz = 0, heat = 0;
-        int brk = 0;
-        if (SHEAR) {
-            const md_real ksj = aKS[j], kss = ksi + ksj;
-            const md_real Ks = kss > 0 ? ksi * ksj / (kss > 0 ? kss : 1) : 0;
-            const md_real ox0 = FsX[s], oy0 = FsY[s], oz0 = FsZ[s];
-            const md_real p = ox0 * nx + oy0 * ny + oz0 * nz;
-            const md_real ox = ox0 - p * nx, oy = oy0 - p * ny, oz = oz0 - p * nz;
-            const md_real ux0 = aDX[j] - self.dx, uy0 = aDY[j] - self.dy, uz0 = aDZ[j] - self.dz;
-            const md_real un = ux0 * nx + uy0 * ny + uz0 * nz;
-            const md_real ux = ux0 - un * nx, uy = uy0 - un * ny, uz = uz0 - un * nz;
-            const md_real mu = aMUp[j] < mui ? aMUp[j] : mui;
-            const md_real cap = -mu * Fn;
-            md_real t2, k, e;
-            int slide;
-            tx = act ? ox + Ks * ux : 0; ty = act ? oy + Ks * uy : 0; tz = act ? oz + Ks * uz : 0;
-            t2 = tx * tx + ty * ty + tz * tz;
-            slide = (!bonded) & comp & (t2 > cap * cap);
-            k = slide ? cap / sqrt(slide ? t2 : 1) : 1;
-            tx *= k; ty *= k; tz *= k;
-            /* friction heat = work put into the spring - change of its energy */
-            e = (md_real)0.5 * ((ox + tx) * ux + (oy + ty) * uy + (oz + tz) * uz) -
-                (md_real)0.5 * (tx * tx + ty * ty + tz * tz - ox * ox - oy * oy - oz * oz) / (Ks > 0 ? Ks : 1);
-            heat = (slide & (Ks > 0)) ? w * e : 0;
-        }
-        if (BOND) { /* breaking is rare: flag it, md__slot_ref does it in phase B */
-            const md_real bfj = aBF[j];
-            const md_real Fb = (bfi < bfj ? bfi : bfj) * rate[s];
-            brk = bonded & ((Fn >= Fb) | (gap > self.dSide));
-            if (SHEAR) {
-                const md_real muj = aMUp[j], fsj = aFS0[j];
-                const md_real fric = comp ? -(muj < mui ? muj : mui) * Fn : 0;
-                const md_real capb = (fsi < fsj ? fsi : fsj) * rate[s] + fric;
-                brk |= bonded & (tx * tx + ty * ty + tz * tz > capb * capb);
+    memset(acc, 0, sizeof *acc);
+    acc->fx = h->fX[i]; acc->fy = h->fY[i]; acc->fz = h->fZ[i];
+    for (s = md__lower_bound(h->nBall + base, W, i); s < W; s++) {
+        const size_t a = base + s;
+        const int j = h->nBall[a];
+        md__slot_new o;
+        md_real cx, cy, cz;
+        if (!md__law(h, &me, a, 1, &o, acc, BOND, SHEAR, CLUMP, MOVED) && md__slot_idle(h, a, SHEAR)) continue;
+        md__slot_store(h, a, &o, 1, BOND, SHEAR);
+        cx = o.Fn * o.nx + o.tx; cy = o.Fn * o.ny + o.ty; cz = o.Fn * o.nz + o.tz;
+        acc->fx += cx; acc->fy += cy; acc->fz += cz;
+        if (j < h->mNum) {
+            const int direct = md__direct(h, j, k0, k1);
+            if (direct) { h->fX[j] -= cx; h->fY[j] -= cy; h->fZ[j] -= cz; }
+            if (!direct || (BOND && o.brk)) {
+                const size_t jb = (size_t)j * W;
+                const int t = h->nMirror ? h->nMirror[a] : md__lower_bound(h->nBall + jb, W, i);
+                md__slot_store(h, jb + t, &o, -1, BOND, SHEAR);
             }
-        }
-        if (MOVED) { /* work of explicit moves, trapezoid of old and new slot force */
-            const int wall = j >= self.mNum;
-            const md_real mxj = aMX[j], myj = aMY[j], mzj = aMZ[j];
-            const md_real mxr = (wall ? mxj : 0) - self.mx, myr = (wall ? myj : 0) - self.my;
-            const md_real mzr = (wall ? mzj : 0) - self.mz;
-            md_real gx = nFn[s] * nx + (Fn * nx + tx), gy = nFn[s] * ny + (Fn * ny + ty);
-            md_real gz = nFn[s] * nz + (Fn * nz + tz);
-            if (SHEAR) { gx += FsX[s]; gy += FsY[s]; gz += FsZ[s]; }
-            bw[s] = brk ? 0 : (md_real)0.5 * (gx * mxr + gy * myr + gz * mzr);
-        }
-        bk[s] = brk ? 1 : 0;
-        bh[s] = brk ? 0 : heat;
-        bx[s] = brk ? 0 : Fn * nx + tx;
-        by[s] = brk ? 0 : Fn * ny + ty;
-        bz[s] = brk ? 0 : Fn * nz + tz;
-        nFn[s] = brk ? nFn[s] : Fn;
-        if (SHEAR) {
-            FsX[s] = brk ? FsX[s] : tx;
-            FsY[s] = brk ? FsY[s] : ty;
-            FsZ[s] = brk ? FsZ[s] : tz;
+            if (BOND && o.brk) md__mark_event(h->rowEvent, j); /* j waits for the crack log too */
         }
     }
 }
 
-MD__INLINE void md__row_fast(md_model *m, int i, md__row_acc *acc, md_real *MD_RESTRICT buf,
-                             const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
+/* Fast kernel, rows summed after the barrier: the force from the slots, in
+   slot order (the reference kernel's additions, in its order) */
+MD__INLINE void md__row_sum(const md__hot *h, int i, md__row_acc *acc, const int SHEAR)
 {
-    const int W = m->nCol;
+    const int W = h->W;
     const size_t base = (size_t)i * W;
-    const md_real *bx = buf, *by = buf + W, *bz = buf + 2 * W, *bh = buf + 3 * W, *bw = buf + 4 * W, *bk = buf + 5 * W;
-    const md_real *nFn = m->nFn + base;
-    const unsigned char *bF = BOND ? m->bFilter + base : NULL;
-    md__row_self self;
-    md_real fx = 0, fy = 0, fz = 0, hf = 0, wk = 0;
+    md_real fx = 0, fy = 0, fz = 0;
     int s;
-    self.x = m->aX[i]; self.y = m->aY[i]; self.z = m->aZ[i]; self.r = m->aR[i];
-    self.kn = m->aKN[i]; self.ks = m->aKS[i]; self.mu = m->aMUp[i];
-    self.bf = m->aBF[i]; self.fs0 = m->aFS0[i];
-    self.dx = m->aDX[i]; self.dy = m->aDY[i]; self.dz = m->aDZ[i];
-    self.mx = m->aMX[i]; self.my = m->aMY[i]; self.mz = m->aMZ[i];
-    self.dSide = (md_real)m->dSide; self.mNum = m->mNum;
-    md__phase_a(W, self, m->nBall + base, m->aX, m->aY, m->aZ, m->aR, m->aKN, m->aKS, m->aMUp,
-                m->aBF, m->aFS0, m->aDX, m->aDY, m->aDZ, m->aMX, m->aMY, m->aMZ,
-                BOND ? bF : NULL, BOND ? m->nBondRate + base : NULL, CLUMP ? m->nClump + base : NULL,
-                m->nFn + base, SHEAR ? m->nFsX + base : NULL, SHEAR ? m->nFsY + base : NULL,
-                SHEAR ? m->nFsZ + base : NULL, buf, BOND, SHEAR, CLUMP, MOVED);
-    /* phase B: sums in slot order, filters, breaking slots */
-    memset(acc, 0, sizeof *acc);
     for (s = 0; s < W; s++) {
-        if (BOND && bk[s] != 0) {
-            md__row_acc one;
-            memset(&one, 0, sizeof one);
-            md__slot_ref(m, i, base + s, &one, BOND, SHEAR, CLUMP, MOVED);
-            fx += one.fx; fy += one.fy; fz += one.fz;
-            acc->heat_tensile += one.heat_tensile;
-            acc->heat_shear += one.heat_shear;
-            hf += one.heat_friction;
-            wk += one.work;
-            acc->events += one.events;
-            continue;
+        const size_t a = base + s;
+        if (SHEAR) {
+            fx += h->nFnX[a] + h->nFsX[a];
+            fy += h->nFnY[a] + h->nFsY[a];
+            fz += h->nFnZ[a] + h->nFsZ[a];
+        } else {
+            fx += h->nFnX[a]; fy += h->nFnY[a]; fz += h->nFnZ[a];
         }
-        fx += bx[s]; fy += by[s]; fz += bz[s];
-        if (SHEAR) hf += bh[s];
-        if (MOVED) wk += bw[s];
-        m->cFilter[base + s] = (unsigned char)(nFn[s] < 0);
-        m->tFilter[base + s] = (unsigned char)(BOND && bF[s] && nFn[s] > 0);
     }
     acc->fx = fx; acc->fy = fy; acc->fz = fz;
-    acc->heat_friction = hf; acc->work = wk;
 }
 
 /* ==========================================================================
    9. Stepping: damping, velocity Verlet, time step, balance
    ========================================================================== */
-/* End of row i's step: damping with the velocity at the start of the step,
-   new acceleration, the second half of the velocity update, fixed DOF, and
-   the element's energy accounts. */
-MD__INLINE void md__row_finish(md_model *m, int i, const md__row_acc *acc, const md_real dt,
-                               const int DAMP, const int ENERGY, const int MOVED)
+/* the heats and move work row i owns, into its element's accounts */
+MD__INLINE void md__row_book(md_model *m, int i, const md__row_acc *acc, const int MOVED)
 {
-    const md_real im = m->mM[i] > 0 ? 1 / m->mM[i] : 0;
-    const unsigned char fix = m->mFix[i];
-    md_real vfx = 0, vfy = 0, vfz = 0, ax, ay, az;
-    if (DAMP) {
-        vfx = -m->mVis[i] * m->mVX[i]; vfy = -m->mVis[i] * m->mVY[i]; vfz = -m->mVis[i] * m->mVZ[i];
-        if (ENERGY) /* trapezoid of the damping force over the integrated displacement */
-            m->mHeat[MD_HEAT_VISCOUS][i] -= (md_real)0.5 *
-                ((m->mVFX[i] + vfx) * (m->aDX[i] - m->aMX[i]) + (m->mVFY[i] + vfy) * (m->aDY[i] - m->aMY[i]) +
-                 (m->mVFZ[i] + vfz) * (m->aDZ[i] - m->aMZ[i]));
-        m->mVFX[i] = vfx; m->mVFY[i] = vfy; m->mVFZ[i] = vfz;
-    }
-    ax = (acc->fx + vfx + m->mGX[i]) * im;
-    ay = (acc->fy + vfy + m->mGY[i]) * im;
-    az = (acc->fz + vfz + m->mGZ[i]) * im;
-    if (fix & 1) ax = 0;
-    if (fix & 2) ay = 0;
-    if (fix & 4) az = 0;
-    m->mVX[i] = (fix & 1) ? 0 : m->mVX[i] + (md_real)0.5 * dt * (m->mAX[i] + ax);
-    m->mVY[i] = (fix & 2) ? 0 : m->mVY[i] + (md_real)0.5 * dt * (m->mAY[i] + ay);
-    m->mVZ[i] = (fix & 4) ? 0 : m->mVZ[i] + (md_real)0.5 * dt * (m->mAZ[i] + az);
-    m->mAX[i] = ax; m->mAY[i] = ay; m->mAZ[i] = az;
-    if (ENERGY) {
-        m->mHeat[MD_HEAT_FRICTION][i] += acc->heat_friction;
-        m->mHeat[MD_HEAT_TENSILE][i] += acc->heat_tensile;
-        m->mHeat[MD_HEAT_SHEAR][i] += acc->heat_shear;
+    if (m->track_energy) { /* adding 0 changes nothing: skip the rare heats' memory */
+        if (acc->heat_friction != 0) m->mHeat[MD_HEAT_FRICTION][i] += acc->heat_friction;
+        if (acc->heat_tensile != 0) m->mHeat[MD_HEAT_TENSILE][i] += acc->heat_tensile;
+        if (acc->heat_shear != 0) m->mHeat[MD_HEAT_SHEAR][i] += acc->heat_shear;
         if (MOVED) /* body force against an explicit move of this element */
             m->mWork[i] += acc->work - (m->mGX[i] * m->aMX[i] + m->mGY[i] * m->aMY[i] + m->mGZ[i] * m->aMZ[i]);
     }
-    if (acc->events) m->rowEvent[i] = 1;
+    if (acc->events) md__mark_event(m->rowEvent, i);
 }
 
-/* bytes of row buffer per thread for the fast kernel (6 reals a slot,
-   rounded to a cache line); md__ensure_scratch makes room for all threads */
-static size_t md__kernel_scratch(const md_model *m)
+/* End of row i's step from its contact force f: new acceleration (the
+   damping force was taken at the start of the step, md__position_pass), the
+   second half of the velocity update, fixed DOF. */
+MD__INLINE void md__row_finish(md_model *m, int i, const md__row_acc *f, const md_real dt, const int damp)
 {
-    return ((size_t)6 * m->nCol * sizeof(md_real) + 63) / 64 * 64;
+    const md_real im = m->mM[i] > 0 ? 1 / m->mM[i] : 0;
+    const unsigned char fix = m->mFix[i];
+    const md_real vfx = damp ? m->mVFX[i] : 0, vfy = damp ? m->mVFY[i] : 0, vfz = damp ? m->mVFZ[i] : 0;
+    md_real ax = (f->fx + vfx + m->mGX[i]) * im;
+    md_real ay = (f->fy + vfy + m->mGY[i]) * im;
+    md_real az = (f->fz + vfz + m->mGZ[i]) * im;
+    if (fix & 1) ax = 0;
+    if (fix & 2) ay = 0;
+    if (fix & 4) az = 0;
+    m->mVX[i] = (fix & 1) ? 0 : m->mVX[i] + (md_real)0.5 * dt * ax;
+    m->mVY[i] = (fix & 2) ? 0 : m->mVY[i] + (md_real)0.5 * dt * ay;
+    m->mVZ[i] = (fix & 4) ? 0 : m->mVZ[i] + (md_real)0.5 * dt * az;
+    m->mAX[i] = ax; m->mAY[i] = ay; m->mAZ[i] = az;
 }
 
-static md_result md__ensure_scratch(md_model *m)
+/* First half of velocity Verlet for active i's free DOF: x += v dt + a dt^2/2
+   and v += a dt / 2, with the damping force of the velocity at the start of
+   the step (and its heat, trapezoid over the integrated displacement). mAX..
+   are cleared: during the force pass they collect the fast kernel's forces.
+   MOVES: add the explicit moves aMX.. to the step displacement (else they are
+   zero). Returns the squared displacement since the last neighbour build. */
+MD__INLINE md_real md__advance(md_model *m, int i, const int damp, const int MOVES)
 {
-    size_t need = md__kernel_scratch(m) * (size_t)md__thread_count();
-    unsigned char *p;
-    if (need <= m->capScratch) return MD_OK;
-    p = (unsigned char *)MD_REALLOC(m->rowScratch, need);
-    if (!p) return MD_ERR_NOMEM;
-    m->rowScratch = p;
-    m->capScratch = need;
-    return MD_OK;
-}
-
-/* The force pass over all rows, one loop per feature combination. Returns
-   the number of rows with a broken bond. */
-#define MD__FORCE_LOOP(B, S, C, M)                                                  \
-    MD__OMP_FOR_SUM(events)                                                         \
-    for (i = 0; i < m->mNum; i++) {                                                 \
-        md__row_acc acc;                                                            \
-        md_real *buf = (md_real *)(m->rowScratch + per * (size_t)md__thread_id());  \
-        if (ref) md__row_ref(m, i, &acc, B, S, C, M);                               \
-        else md__row_fast(m, i, &acc, buf, B, S, C, M);                             \
-        if (damp) {                                                                 \
-            if (energy) md__row_finish(m, i, &acc, dt, 1, 1, M);                    \
-            else md__row_finish(m, i, &acc, dt, 1, 0, M);                           \
-        } else {                                                                    \
-            if (energy) md__row_finish(m, i, &acc, dt, 0, 1, M);                    \
-            else md__row_finish(m, i, &acc, dt, 0, 0, M);                           \
-        }                                                                           \
-        events += acc.events;                                                       \
+    const md_real dt = (md_real)m->dT, hdt = (md_real)0.5 * dt;
+    const unsigned char fix = m->mFix[i];
+    const md_real dx = (fix & 1) ? 0 : (m->mVX[i] + (md_real)0.5 * m->mAX[i] * dt) * dt;
+    const md_real dy = (fix & 2) ? 0 : (m->mVY[i] + (md_real)0.5 * m->mAY[i] * dt) * dt;
+    const md_real dz = (fix & 4) ? 0 : (m->mVZ[i] + (md_real)0.5 * m->mAZ[i] * dt) * dt;
+    const md_real mx = MOVES ? m->aMX[i] : 0, my = MOVES ? m->aMY[i] : 0, mz = MOVES ? m->aMZ[i] : 0;
+    md_real ex, ey, ez;
+    if (damp) {
+        const md_real vfx = -m->mVis[i] * m->mVX[i], vfy = -m->mVis[i] * m->mVY[i], vfz = -m->mVis[i] * m->mVZ[i];
+        if (m->track_energy)
+            m->mHeat[MD_HEAT_VISCOUS][i] -= (md_real)0.5 *
+                ((m->mVFX[i] + vfx) * dx + (m->mVFY[i] + vfy) * dy + (m->mVFZ[i] + vfz) * dz);
+        m->mVFX[i] = vfx; m->mVFY[i] = vfy; m->mVFZ[i] = vfz;
     }
+    m->mVX[i] = (fix & 1) ? 0 : m->mVX[i] + hdt * m->mAX[i];
+    m->mVY[i] = (fix & 2) ? 0 : m->mVY[i] + hdt * m->mAY[i];
+    m->mVZ[i] = (fix & 4) ? 0 : m->mVZ[i] + hdt * m->mAZ[i];
+    m->mAX[i] = m->mAY[i] = m->mAZ[i] = 0;
+    m->aX[i] += dx; m->aY[i] += dy; m->aZ[i] += dz;
+    m->aDX[i] = mx + dx; m->aDY[i] = my + dy; m->aDZ[i] = mz + dz;
+    if (m->track_energy)
+        m->mEgrav[i] -= m->mGX[i] * m->aDX[i] + m->mGY[i] * m->aDY[i] + m->mGZ[i] * m->aDZ[i];
+    ex = m->aX[i] - m->aX0[i]; ey = m->aY[i] - m->aY0[i]; ez = m->aZ[i] - m->aZ0[i];
+    {
+        const md_real d2 = ex * ex + ey * ey + ez * ez, s2 = dx * dx + dy * dy + dz * dz;
+        /* the watchdog's signal: not finite, a step over half the search
+           margin, or out of the domain reads as a huge drift, and md_step
+           asks md__watch what it was */
+        if (m->watchdog && (!(d2 < MD__WATCH_FLAG) || 4 * s2 > (md_real)(m->dSide * m->dSide) ||
+                            (m->domain_on && (m->aX[i] < m->domain[0] || m->aX[i] > m->domain[3] ||
+                                              m->aY[i] < m->domain[1] || m->aY[i] > m->domain[4] ||
+                                              m->aZ[i] < m->domain[2] || m->aZ[i] > m->domain[5]))))
+            return MD__WATCH_FLAG;
+        return d2;
+    }
+}
 
-static int md__force_pass(md_model *m, int damp)
+static int md__team_size(void)
+{
+#ifdef _OPENMP
+    return omp_get_num_threads();
+#else
+    return 1;
+#endif
+}
+
+/* The fast force pass, per thread. Each thread takes a fixed block of rows
+   [k0, k1) (a static schedule written out, because the block's first row is
+   needed) and runs it in ascending order: row i computes the pairs it owns,
+   then, if all its lower neighbours lie in the block (done before it), sums
+   and finishes at once while the row is in cache. Rows with a neighbour in
+   an earlier block wait for the barrier (md__fast_waiting). Which rows wait
+   changes with the thread count; what they compute does not. */
+/* ADVANCE (not on the last step of an md_step call): a finished row starts
+   the next step at once (md__advance), while its data is in cache. That is
+   safe because no pair with i is computed after i's row is finished: lower
+   neighbours came before (same block), higher ones in i's own row, and rows
+   of other blocks only pair with waiting rows. Rows in a crack (rowEvent)
+   wait until the crack log has read their positions. *d2 gets the largest
+   squared drift of the rows advanced. */
+MD__INLINE int md__fast_own(md_model *m, const md__hot *h, int k0, int k1, const int damp, const int advance,
+                            md_real *d2, const int B, const int S, const int C, const int M)
 {
     const md_real dt = (md_real)m->dT;
-    const int energy = m->track_energy, moved = m->anyMoved;
-    const int variant = (m->bFilter ? 8 : 0) | (m->nFsX ? 4 : 0) | (m->nClump ? 2 : 0) | (moved ? 1 : 0);
-    const int ref = m->reference_kernel;
-    const size_t per = md__kernel_scratch(m);
     int i, events = 0;
-    switch (variant) {
-    case 0: MD__FORCE_LOOP(0, 0, 0, 0) break;
-    case 1: MD__FORCE_LOOP(0, 0, 0, 1) break;
-    case 2: MD__FORCE_LOOP(0, 0, 1, 0) break;
-    case 3: MD__FORCE_LOOP(0, 0, 1, 1) break;
-    case 4: MD__FORCE_LOOP(0, 1, 0, 0) break;
-    case 5: MD__FORCE_LOOP(0, 1, 0, 1) break;
-    case 6: MD__FORCE_LOOP(0, 1, 1, 0) break;
-    case 7: MD__FORCE_LOOP(0, 1, 1, 1) break;
-    case 8: MD__FORCE_LOOP(1, 0, 0, 0) break;
-    case 9: MD__FORCE_LOOP(1, 0, 0, 1) break;
-    case 10: MD__FORCE_LOOP(1, 0, 1, 0) break;
-    case 11: MD__FORCE_LOOP(1, 0, 1, 1) break;
-    case 12: MD__FORCE_LOOP(1, 1, 0, 0) break;
-    case 13: MD__FORCE_LOOP(1, 1, 0, 1) break;
-    case 14: MD__FORCE_LOOP(1, 1, 1, 0) break;
-    default: MD__FORCE_LOOP(1, 1, 1, 1) break;
+    for (i = k0; i < k1; i++) {
+        md__row_acc acc;
+        md__row_pairs(h, i, k0, k1, &acc, B, S, C, M);
+        md__row_book(m, i, &acc, M);
+        events += acc.events;
+        if (md__direct(h, i, k0, k1)) {
+            md__row_finish(m, i, &acc, dt, damp);
+            if (advance && !m->rowEvent[i]) {
+                const md_real e = md__advance(m, i, damp, 0);
+                if (e > *d2) *d2 = e;
+            }
+        }
     }
     return events;
 }
 
-/* what the position pass saw: the largest squared drift since the last
-   neighbour build and squared displacement in this step, and whether some
-   element is no longer finite or left the domain (the watchdog's inputs) */
-typedef struct md__moved { md_real drift2, step2; int bad; } md__moved;
-
-/* first half of velocity Verlet: x += v dt + a dt^2 / 2 for free DOF */
-static md__moved md__position_pass(md_model *m)
+MD__INLINE void md__fast_waiting(md_model *m, const md__hot *h, int k0, int k1, const int damp, const int advance,
+                                 md_real *d2, const int S)
 {
     const md_real dt = (md_real)m->dT;
-    const int energy = m->track_energy, dom = m->domain_on;
-    const md_real lx = (md_real)m->domain[0], ly = (md_real)m->domain[1], lz = (md_real)m->domain[2];
-    const md_real hx = (md_real)m->domain[3], hy = (md_real)m->domain[4], hz = (md_real)m->domain[5];
-    md_real maxd2 = 0, maxs2 = 0;
-    int i, bad = 0;
+    int i;
+    for (i = k0; i < k1; i++)
+        if (!md__direct(h, i, k0, k1)) {
+            md__row_acc acc;
+            md__row_sum(h, i, &acc, S);
+            md__row_finish(m, i, &acc, dt, damp);
+            if (advance && !m->rowEvent[i]) {
+                const md_real e = md__advance(m, i, damp, 0);
+                if (e > *d2) *d2 = e;
+            }
+        }
+}
+
+/* the reference pass: rows independent, each computes all of its slots */
+MD__INLINE int md__ref_row(md_model *m, int i, const int damp,
+                           const int B, const int S, const int C, const int M)
+{
+    const md__hot h = md__hot_of(m);
+    md__row_acc acc;
+    md__row_ref(&h, i, &acc, B, S, C, M);
+    md__row_book(m, i, &acc, M);
+    md__row_finish(m, i, &acc, (md_real)m->dT, damp);
+    return acc.events;
+}
+
+/* One instance of each pass per feature combination. These are macros, not
+   functions, because OpenMP outlines a parallel region before inlining: the
+   flags must be literals inside the region to specialise its code. */
 #ifdef _OPENMP
-#pragma omp parallel for schedule(static) reduction(max : maxd2, maxs2) reduction(| : bad) if (m->mNum >= MD__OMP_MIN_ROWS)
+#define MD__OMP_PARALLEL_SUM(v) MD__PRAGMA(omp parallel reduction(+ : v))
+#define MD__OMP_BARRIER MD__PRAGMA(omp barrier)
+#define MD__OMP_CRITICAL_MAX(v, x) MD__PRAGMA(omp critical(md__max)) if ((x) > (v)) (v) = (x);
+#else
+#define MD__OMP_PARALLEL_SUM(v)
+#define MD__OMP_BARRIER
+#define MD__OMP_CRITICAL_MAX(v, x) if ((x) > (v)) (v) = (x);
 #endif
+#define MD__FORCE_CASE(k, B, S, C, M)                                                        \
+    case k:                                                                                  \
+        if (ref) {                                                                           \
+            MD__OMP_FOR_SUM(events)                                                          \
+            for (i = 0; i < m->mNum; i++) events += md__ref_row(m, i, damp, B, S, C, M);     \
+        } else {                                                                             \
+            MD__OMP_PARALLEL_SUM(events)                                                     \
+            {                                                                                \
+                const md__hot h = md__hot_of(m); /* per thread: a local, never aliased */    \
+                const int T = md__team_size(), t = md__thread_id();                          \
+                const int k0 = (int)((int64_t)h.mNum * t / T);                               \
+                const int k1 = (int)((int64_t)h.mNum * (t + 1) / T);                         \
+                md_real d2 = 0;                                                              \
+                events += md__fast_own(m, &h, k0, k1, damp, advance, &d2, B, S, C, M);       \
+                MD__OMP_BARRIER                                                              \
+                md__fast_waiting(m, &h, k0, k1, damp, advance, &d2, S);                      \
+                MD__OMP_CRITICAL_MAX(maxd2, d2)                                              \
+            }                                                                                \
+        }                                                                                    \
+        break;
+
+/* the force pass over all rows; returns the number of slots whose bond
+   broke. advance: the fast kernel starts the next step in each finished row
+   (the reference kernel never does), *maxd2 gets their largest drift. */
+static int md__force_pass(md_model *m, int damp, int advance, md_real *maxd2_out)
+{
+    md_real maxd2 = 0;
+    const int variant = (m->bFilter ? 8 : 0) | (m->nFsX ? 4 : 0) | (m->nClump ? 2 : 0) | (m->anyMoved ? 1 : 0);
+    const int ref = m->reference_kernel;
+    int i, events = 0;
+    switch (variant) {
+    MD__FORCE_CASE(0, 0, 0, 0, 0) MD__FORCE_CASE(1, 0, 0, 0, 1)
+    MD__FORCE_CASE(2, 0, 0, 1, 0) MD__FORCE_CASE(3, 0, 0, 1, 1)
+    MD__FORCE_CASE(4, 0, 1, 0, 0) MD__FORCE_CASE(5, 0, 1, 0, 1)
+    MD__FORCE_CASE(6, 0, 1, 1, 0) MD__FORCE_CASE(7, 0, 1, 1, 1)
+    MD__FORCE_CASE(8, 1, 0, 0, 0) MD__FORCE_CASE(9, 1, 0, 0, 1)
+    MD__FORCE_CASE(10, 1, 0, 1, 0) MD__FORCE_CASE(11, 1, 0, 1, 1)
+    MD__FORCE_CASE(12, 1, 1, 0, 0) MD__FORCE_CASE(13, 1, 1, 0, 1)
+    MD__FORCE_CASE(14, 1, 1, 1, 0) MD__FORCE_CASE(15, 1, 1, 1, 1)
+    default: break;
+    }
+    *maxd2_out = maxd2;
+    return events;
+}
+#undef MD__FORCE_CASE
+
+/* the first half of the step for every active (and moved walls); returns
+   the largest squared displacement since the last neighbour build, or
+   MD__WATCH_FLAG when the watchdog should look */
+static md_real md__position_pass(md_model *m, int damp)
+{
+    md_real maxd2 = 0;
+    int i;
+    MD__OMP_FOR_MAX(maxd2)
     for (i = 0; i < m->mNum; i++) {
-        const unsigned char fix = m->mFix[i];
-        const md_real dx = (fix & 1) ? 0 : (m->mVX[i] + (md_real)0.5 * m->mAX[i] * dt) * dt;
-        const md_real dy = (fix & 2) ? 0 : (m->mVY[i] + (md_real)0.5 * m->mAY[i] * dt) * dt;
-        const md_real dz = (fix & 4) ? 0 : (m->mVZ[i] + (md_real)0.5 * m->mAZ[i] * dt) * dt;
-        md_real ex, ey, ez, d2, s2;
-        m->aX[i] += dx; m->aY[i] += dy; m->aZ[i] += dz;
-        m->aDX[i] = m->aMX[i] + dx; m->aDY[i] = m->aMY[i] + dy; m->aDZ[i] = m->aMZ[i] + dz;
-        if (energy)
-            m->mEgrav[i] -= m->mGX[i] * m->aDX[i] + m->mGY[i] * m->aDY[i] + m->mGZ[i] * m->aDZ[i];
-        ex = m->aX[i] - m->aX0[i]; ey = m->aY[i] - m->aY0[i]; ez = m->aZ[i] - m->aZ0[i];
-        d2 = ex * ex + ey * ey + ez * ez;
-        s2 = dx * dx + dy * dy + dz * dz;
+        const md_real d2 = md__advance(m, i, damp, 1);
         if (d2 > maxd2) maxd2 = d2;
-        if (s2 > maxs2) maxs2 = s2;
-        bad |= !(d2 < (md_real)1e300); /* NaN or infinite */
-        if (dom) bad |= (m->aX[i] < lx) | (m->aX[i] > hx) | (m->aY[i] < ly) | (m->aY[i] > hy) |
-                        (m->aZ[i] < lz) | (m->aZ[i] > hz);
     }
     if (m->anyMoved) /* moved walls: their step displacement and drift */
         for (i = m->mNum; i < m->aNum - 1; i++) {
@@ -2675,23 +2963,20 @@ static md__moved md__position_pass(md_model *m)
             m->aDX[i] = m->aMX[i]; m->aDY[i] = m->aMY[i]; m->aDZ[i] = m->aMZ[i];
             if (d2 > maxd2) maxd2 = d2;
         }
-    {
-        md__moved r;
-        r.drift2 = maxd2; r.step2 = maxs2; r.bad = bad;
-        return r;
-    }
+    return maxd2;
 }
 
-/* The watchdog, after a position pass that saw something: name the cause and
-   the element. An element that moved more than half the search margin in
-   one step may have passed contacts the neighbour matrix never saw. */
-static md_result md__watch(md_model *m, const md__moved *mv)
+/* The watchdog, when md__advance raised its flag: name the cause and the
+   element. An element that moved more than half the search margin in one
+   step may have passed contacts the neighbour matrix never saw. */
+static md_result md__watch(md_model *m)
 {
     int i;
     double lim = 0.25 * m->dSide * m->dSide;
     for (i = 0; i < m->mNum; i++) {
         double x = m->aX[i], y = m->aY[i], z = m->aZ[i];
-        double dx = m->aDX[i], dy = m->aDY[i], dz = m->aDZ[i], s2 = dx * dx + dy * dy + dz * dz;
+        double dx = m->aDX[i] - m->aMX[i], dy = m->aDY[i] - m->aMY[i], dz = m->aDZ[i] - m->aMZ[i];
+        double s2 = dx * dx + dy * dy + dz * dz;
         if (!isfinite(x) || !isfinite(y) || !isfinite(z) || !isfinite(s2))
             return md__fail(m, MD_ERR_UNSTABLE, "md_step: step %lld: element %d is no longer finite (NaN or inf): "
                             "check dT, stiffness and the forces you set", (long long)m->step, i);
@@ -2700,7 +2985,7 @@ static md_result md__watch(md_model *m, const md__moved *mv)
             return md__fail(m, MD_ERR_UNSTABLE, "md_step: step %lld: element %d left the domain at "
                             "(%g, %g, %g): an explosion, or walls too soft for the load",
                             (long long)m->step, i, x, y, z);
-        if (mv->step2 > lim && s2 > lim)
+        if (s2 > lim)
             return md__fail(m, MD_ERR_UNSTABLE, "md_step: step %lld: element %d moved %g m in one step, more "
                             "than half the search margin dSide = %g m, so contacts may be missed: dT is too "
                             "large for its speed (%g m/s)", (long long)m->step, i, sqrt(s2), m->dSide,
@@ -2744,6 +3029,66 @@ MD_API md_result md_set_domain(md_model *m, const double lo[3], const double hi[
     return MD_OK;
 }
 
+/* the damping force arrays, at the first step with damping (a scene without
+   damping saves 24 bytes per element); no damping before means zero force */
+static md_result md__alloc_damping(md_model *m)
+{
+    md_real *p[3];
+    int k;
+    for (k = 0; k < 3; k++) p[k] = (md_real *)md__alloc((size_t)m->capM, sizeof(md_real));
+    if (!p[0] || !p[1] || !p[2]) { for (k = 0; k < 3; k++) MD_FREE(p[k]); return MD_ERR_NOMEM; }
+    for (k = 0; k < 3; k++) memset(p[k], 0, (size_t)m->mNum * sizeof(md_real));
+    m->mVFX = p[0]; m->mVFY = p[1]; m->mVFZ = p[2];
+    return MD_OK;
+}
+
+/* Write every mirror slot from its owner's slot (negated forces, same
+   flags): the fast kernel leaves most mirrors for this, once per md_step
+   call, so the model between calls holds both rows exactly (MODEL.md 2). */
+static void md__mirror_sync(md_model *m)
+{
+    const int W = m->nCol;
+    int i;
+    if (!m->nBall) return;
+    MD__OMP_FOR
+    for (i = 0; i < m->mNum; i++) {
+        const size_t base = (size_t)i * W;
+        int s;
+        for (s = md__lower_bound(m->nBall + base, W, i); s < W; s++) {
+            const size_t a = base + s;
+            const int j = m->nBall[a];
+            size_t b;
+            if (j >= m->mNum) continue;
+            b = (size_t)j * W + (m->nMirror ? m->nMirror[a] : md__lower_bound(m->nBall + (size_t)j * W, W, i));
+            m->nFnX[b] = -m->nFnX[a]; m->nFnY[b] = -m->nFnY[a]; m->nFnZ[b] = -m->nFnZ[a];
+            if (m->nFsX) { m->nFsX[b] = -m->nFsX[a]; m->nFsY[b] = -m->nFsY[a]; m->nFsZ[b] = -m->nFsZ[a]; }
+            m->cFilter[b] = m->cFilter[a];
+            m->tFilter[b] = m->tFilter[a];
+            if (m->bFilter) m->bFilter[b] = m->bFilter[a];
+        }
+    }
+}
+
+/* after a fast pass that advanced: the rows it held back (rowEvent: in a
+   crack) start the next step now; returns the largest drift of all rows */
+static md_real md__advance_rest(md_model *m, int damp, md_real maxd2)
+{
+    int i;
+    if (m->bFilter)
+        for (i = 0; i < m->mNum; i++)
+            if (m->rowEvent[i]) {
+                const md_real d2 = md__advance(m, i, damp, 0);
+                if (d2 > maxd2) maxd2 = d2;
+                m->rowEvent[i] = 0;
+            }
+    return maxd2;
+}
+
+static void md__clear_events(md_model *m)
+{
+    if (m->bFilter) memset(m->rowEvent, 0, (size_t)m->mNum);
+}
+
 static void md__clear_moves(md_model *m)
 {
     size_t n = (size_t)m->aNum * sizeof(md_real);
@@ -2754,52 +3099,54 @@ static void md__clear_moves(md_model *m)
 }
 
 /* Velocity Verlet needs the acceleration at the start. After the model
-   changed (elements, bonds, gravity, fixed DOF) compute it from the forces at
-   the present positions, with no displacement in the step, so shear springs
-   only turn; velocities are left alone. */
-static int md__prime(md_model *m)
+   changed (elements, bonds, materials, gravity, fixed DOF) compute it from
+   the forces at the present positions, with no displacement in the step, so
+   shear springs only turn; velocities are left alone. The reference kernel
+   does it: every row computes all its slots, mirrors included. */
+static md_result md__prime(md_model *m)
 {
     const int variant = (m->bFilter ? 8 : 0) | (m->nFsX ? 4 : 0) | (m->nClump ? 2 : 0);
     int i, events = 0;
     size_t n = (size_t)m->aNum * sizeof(md_real);
+    md_result r = MD_OK;
     memset(m->aDX, 0, n); memset(m->aDY, 0, n); memset(m->aDZ, 0, n);
     MD__OMP_FOR_SUM(events)
     for (i = 0; i < m->mNum; i++) {
+        const md__hot h = md__hot_of(m);
         md__row_acc acc;
         const md_real im = m->mM[i] > 0 ? 1 / m->mM[i] : 0;
         const unsigned char fix = m->mFix[i];
+        md_real vfx = -m->mVis[i] * m->mVX[i], vfy = -m->mVis[i] * m->mVY[i], vfz = -m->mVis[i] * m->mVZ[i];
         switch (variant) {
-        case 0: md__row_ref(m, i, &acc, 0, 0, 0, 0); break;
-        case 2: md__row_ref(m, i, &acc, 0, 0, 1, 0); break;
-        case 4: md__row_ref(m, i, &acc, 0, 1, 0, 0); break;
-        case 6: md__row_ref(m, i, &acc, 0, 1, 1, 0); break;
-        case 8: md__row_ref(m, i, &acc, 1, 0, 0, 0); break;
-        case 10: md__row_ref(m, i, &acc, 1, 0, 1, 0); break;
-        case 12: md__row_ref(m, i, &acc, 1, 1, 0, 0); break;
-        default: md__row_ref(m, i, &acc, 1, 1, 1, 0); break;
+        case 0: md__row_ref(&h, i, &acc, 0, 0, 0, 0); break;
+        case 2: md__row_ref(&h, i, &acc, 0, 0, 1, 0); break;
+        case 4: md__row_ref(&h, i, &acc, 0, 1, 0, 0); break;
+        case 6: md__row_ref(&h, i, &acc, 0, 1, 1, 0); break;
+        case 8: md__row_ref(&h, i, &acc, 1, 0, 0, 0); break;
+        case 10: md__row_ref(&h, i, &acc, 1, 0, 1, 0); break;
+        case 12: md__row_ref(&h, i, &acc, 1, 1, 0, 0); break;
+        default: md__row_ref(&h, i, &acc, 1, 1, 1, 0); break;
         }
-        m->mVFX[i] = -m->mVis[i] * m->mVX[i];
-        m->mVFY[i] = -m->mVis[i] * m->mVY[i];
-        m->mVFZ[i] = -m->mVis[i] * m->mVZ[i];
-        m->mAX[i] = (fix & 1) ? 0 : (acc.fx + m->mVFX[i] + m->mGX[i]) * im;
-        m->mAY[i] = (fix & 2) ? 0 : (acc.fy + m->mVFY[i] + m->mGY[i]) * im;
-        m->mAZ[i] = (fix & 4) ? 0 : (acc.fz + m->mVFZ[i] + m->mGZ[i]) * im;
-        if (m->track_energy) {
-            m->mHeat[MD_HEAT_FRICTION][i] += acc.heat_friction;
-            m->mHeat[MD_HEAT_TENSILE][i] += acc.heat_tensile;
-            m->mHeat[MD_HEAT_SHEAR][i] += acc.heat_shear;
-        }
-        if (acc.events) m->rowEvent[i] = 1;
+        md__row_book(m, i, &acc, 0);
+        if (m->mVFX) { m->mVFX[i] = vfx; m->mVFY[i] = vfy; m->mVFZ[i] = vfz; }
+        else vfx = vfy = vfz = 0; /* no damping arrays: no damping yet */
+        m->mAX[i] = (fix & 1) ? 0 : (acc.fx + vfx + m->mGX[i]) * im;
+        m->mAY[i] = (fix & 2) ? 0 : (acc.fy + vfy + m->mGY[i]) * im;
+        m->mAZ[i] = (fix & 4) ? 0 : (acc.fz + vfz + m->mGZ[i]) * im;
         events += acc.events;
     }
+    if (events > 0 && md__log_cracks(m) != MD_OK)
+        r = md__fail(m, MD_ERR_NOMEM, "out of memory for the crack log (cracks lost)");
+    md__clear_events(m);
     m->needPrime = 0;
-    return events;
+    return r;
 }
 
 MD_API md_result md_step(md_model *m, int64_t n)
 {
     int64_t k;
     int i, damp = 0;
+    md_real maxd2;
     md_result r;
     if (!m) return MD_ERR_ARG;
     if (n < 0) return md__fail(m, MD_ERR_ARG, "md_step: negative step count %lld", (long long)n);
@@ -2807,36 +3154,47 @@ MD_API md_result md_step(md_model *m, int64_t n)
         return md__fail(m, MD_ERR_STATE, "md_step: time step dT = %g; set it (md_set_standard_dt)", m->dT);
     if (!(m->dSide > 0) && m->mNum > 0)
         return md__fail(m, MD_ERR_STATE, "md_step: search margin dSide = %g must be > 0", m->dSide);
-    if ((r = md__ensure_rows(m)) != MD_OK || (r = md__ensure_scratch(m)) != MD_OK)
+    if (n == 0) return MD_OK;
+    if ((r = md__ensure_rows(m)) != MD_OK)
         return md__fail(m, r, "md_step: building nBall: %s%s", md_result_string(r),
                         r == MD_ERR_UNSTABLE ? " (an element is not finite)" : "");
     for (i = 0; i < m->mNum && !damp; i++) damp = m->mVis[i] != 0;
-    if (m->watchdog && n > 0 && m->needPrime && (r = md__check_dt(m)) != MD_OK) return r;
-    if (m->needPrime && n > 0 && md__prime(m) > 0 && md__log_cracks(m) != MD_OK)
-        return md__fail(m, MD_ERR_NOMEM, "md_step: out of memory for the crack log");
-    for (k = 0; k < n; k++) {
-        md__moved mv;
-        if (m->watchdog && (m->needPrime || m->dT != m->dtCheckedValue || m->step - m->dtChecked >= 1000 ||
-                            m->step < m->dtChecked) &&
-            (r = md__check_dt(m)) != MD_OK)
-            return r;
-        mv = md__position_pass(m);
-        if (m->watchdog && (mv.bad || 4 * mv.step2 > (md_real)(m->dSide * m->dSide)) &&
-            (r = md__watch(m, &mv)) != MD_OK)
-            return r;
-        if (m->rebuild_every_step || 4 * mv.drift2 > (md_real)(m->dSide * m->dSide)) {
-            if ((r = md__rebuild(m)) != MD_OK || (r = md__ensure_scratch(m)) != MD_OK)
-                return md__fail(m, r, "md_step: rebuilding nBall: %s%s", md_result_string(r),
-                                r == MD_ERR_UNSTABLE ? " (an element is not finite)" : "");
+    if (damp && !m->mVFX && (r = md__alloc_damping(m)) != MD_OK)
+        return md__fail(m, r, "md_step: out of memory for the damping force arrays");
+    if (m->watchdog && (m->needPrime || m->dT != m->dtCheckedValue) && (r = md__check_dt(m)) != MD_OK) return r;
+    if (m->needPrime && (r = md__prime(m)) != MD_OK) return r;
+    /* Each step: the first half of Verlet (md__position_pass, or, after the
+       first step of a call, done row by row inside the fast force pass), the
+       watchdog if it was flagged, a rebuild if elements drifted more than
+       dSide / 2, the force pass with the second half, the crack log. */
+    maxd2 = md__position_pass(m, damp);
+    for (k = 0; k < n && r == MD_OK; k++) {
+        const int advance = !m->reference_kernel && k + 1 < n;
+        md_real adv2 = 0;
+        int events;
+        if (maxd2 >= MD__WATCH_FLAG && (r = md__watch(m)) != MD_OK) break;
+        if (m->watchdog && m->step - m->dtChecked >= 1000 && (r = md__check_dt(m)) != MD_OK) break;
+        if (m->rebuild_every_step || 4 * maxd2 > (md_real)(m->dSide * m->dSide)) {
+            if ((r = md__rebuild(m)) != MD_OK) {
+                r = md__fail(m, r, "md_step: rebuilding nBall: %s%s", md_result_string(r),
+                             r == MD_ERR_UNSTABLE ? " (an element is not finite)" : "");
+                break; /* positions moved, forces not: the model is mid-step */
+            }
         }
-        if (md__force_pass(m, damp) > 0 && md__log_cracks(m) != MD_OK)
+        events = md__force_pass(m, damp, advance, &adv2);
+        if (events > 0 && md__log_cracks(m) != MD_OK)
             r = md__fail(m, MD_ERR_NOMEM, "md_step: out of memory for the crack log (cracks lost)");
         if (m->anyMoved) md__clear_moves(m);
+        if (advance) maxd2 = md__advance_rest(m, damp, adv2);
+        else {
+            md__clear_events(m);
+            if (k + 1 < n) maxd2 = md__position_pass(m, damp);
+        }
         m->step++;
         m->time += m->dT;
-        if (r != MD_OK) return r;
     }
-    return MD_OK;
+    if (!m->reference_kernel) md__mirror_sync(m);
+    return r;
 }
 
 MD_API double md_element_period(const md_model *m, int i)
@@ -2977,10 +3335,7 @@ MD_API md_result md_energy(const md_model *m, md_energies *out)
 MD_API void md_slot_force(const md_model *m, int i, int s, md_real f[3])
 {
     size_t a = (size_t)i * m->nCol + s;
-    int j = m->nBall[a];
-    md_real dx = m->aX[j] - m->aX[i], dy = m->aY[j] - m->aY[i], dz = m->aZ[j] - m->aZ[i];
-    md_real L = sqrt(dx * dx + dy * dy + dz * dz), inv = L > 0 ? 1 / L : 0;
-    f[0] = m->nFn[a] * dx * inv; f[1] = m->nFn[a] * dy * inv; f[2] = m->nFn[a] * dz * inv;
+    f[0] = m->nFnX[a]; f[1] = m->nFnY[a]; f[2] = m->nFnZ[a];
     if (m->nFsX) { f[0] += m->nFsX[a]; f[1] += m->nFsY[a]; f[2] += m->nFsZ[a]; }
 }
 
@@ -3907,7 +4262,7 @@ static void md__draw_forces(md__scene *s)
         size_t a = (size_t)i * m->nCol + t;
         md_real f[3];
         double tx, ty, ang;
-        const unsigned char *col = m->nFn[a] > 0 ? red : blue;
+        const unsigned char *col = m->cFilter[a] ? blue : red; /* compression blue, tension red */
         if (m->nBall[a] == m->aNum - 1) continue;
         md_slot_force(m, i, t, f);
         if (f[0] == 0 && f[1] == 0 && f[2] == 0) continue;
@@ -4837,7 +5192,7 @@ static int md__ck_array(md__ckl *L, uint64_t len)
     size = md__unle(h, 4);
     count = md__unle(h + 4, 8);
     if (table == 'a') { n = md__a_fields(t, f); want = (uint64_t)t->aNum; cap = (uint64_t)t->capA; }
-    else if (table == 'm') { n = md__m_fields(t, f); want = (uint64_t)t->mNum; cap = (uint64_t)t->capM; }
+    else if (table == 'm') { n = md__m_fields_opt(t, f, 1); want = (uint64_t)t->mNum; cap = (uint64_t)t->capM; }
     else if (table == 's') {
         n = md__slot_fields(t, f, 1);
         want = (uint64_t)t->mNum * (uint64_t)t->nCol; cap = (uint64_t)t->capM * (uint64_t)t->nCol;
@@ -4877,7 +5232,8 @@ static int md__ck_validate(md__ckl *L)
     for (k = 0; k < n; k++) if (!md__fget(f[k])) return md__ck_bad(L, "array '%s' missing", f[k].name);
     n = md__m_fields(t, f);
     for (k = 0; k < n; k++) if (!md__fget(f[k])) return md__ck_bad(L, "array '%s' missing", f[k].name);
-    if (!!t->nBall != !!t->cFilter || !!t->nBall != !!t->tFilter || !!t->nBall != !!t->nFn ||
+    if (!!t->nBall != !!t->cFilter || !!t->nBall != !!t->tFilter || !!t->nBall != !!t->nFnX ||
+        !!t->nFnX != !!t->nFnY || !!t->nFnX != !!t->nFnZ || !!t->mVFX != !!t->mVFY || !!t->mVFX != !!t->mVFZ ||
         !!t->bFilter != !!t->nBreak || !!t->bFilter != !!t->nBondRate ||
         !!t->nFsX != !!t->nFsY || !!t->nFsX != !!t->nFsZ ||
         (!t->nBall && t->nFsX)) /* the shear arrays come with nBall; bond arrays may come first */

@@ -152,8 +152,12 @@ static void test_tensile_break(void)
         CHECK(m.cracks[0].step == kb - 1, "broke on step %lld, expected %d", (long long)m.cracks[0].step, kb - 1);
     }
     md_energy(&m, &e);
-    heat = 0.5 * Kn * (kb * d) * (kb * d);
-    /* 1e-9: the stretch is a sum of kb equal moves, rounding only */
+    /* the heat is the energy the bond held at the start of its last step,
+       1/2 Kn ((kb-1) d)^2, plus the work done on it in that step, the
+       trapezoid 1/2 (Kn (kb-1) d + 0) d of the force before and after
+       (header manual): 1/2 Kn d^2 kb (kb - 1). 1e-9: the stretch is a sum
+       of kb equal moves, rounding only */
+    heat = 0.5 * Kn * d * d * kb * (kb - 1.0);
     CHECK_REL(e.heat[MD_HEAT_TENSILE], heat, 1e-9, "tensile heat");
     CHECK_REL(e.work, heat, 1e-9, "work of the moved wall");
     CHECK(fabs(e.budget) <= 1e-9 * heat, "budget %g", e.budget);
@@ -197,7 +201,11 @@ static void test_shear_break(void)
     CHECK(kb == k, "broke on step %d, predicted %d", kb, k);
     CHECK(m.nCrack == 1 && m.cracks[0].type == MD_CRACK_SHEAR, "one shear crack");
     md_energy(&m, &e);
-    heat = 0.5 * (t * t - mu * mu * Fn * Fn) / Ks;
+    /* the energy the shear spring held a step before, plus the trapezoid
+       work of the breaking step (from Ks (k-1) u to the mu|Fn| it keeps),
+       less the energy it keeps */
+    heat = 0.5 * pow(Ks * (k - 1) * u, 2) / Ks + 0.5 * (Ks * (k - 1) * u + mu * fabs(Fn)) * u -
+           0.5 * mu * mu * Fn * Fn / Ks;
     /* 1e-6: the history is projected on a plane tilted by u/h < 1e-4 rad,
        which changes |Fs| by (u/h)^2 / 2 < 1e-8 */
     CHECK_REL(e.heat[MD_HEAT_SHEAR], heat, 1e-6, "shear heat");

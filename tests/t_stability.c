@@ -47,7 +47,19 @@ static void test_hard_radius_ratio(void)
     CHECK(md_step(&m, 40000) == MD_OK, "steps: %s", m.error);
     md_energy(&m, &e);
     CHECK(e.budget_relative < 1e-3, "budget %g", e.budget_relative);
-    CHECK(m.nCol >= 12, "rows widened for the small elements around big ones: %d", m.nCol);
+    { /* the rows are as wide as the most crowded element needs (brute force) */
+        int most = 0, j;
+        for (i = 0; i < m.mNum; i++) {
+            int c = 0;
+            for (j = 0; j < m.aNum - 1; j++) {
+                double dx = m.aX[j] - m.aX[i], dy = m.aY[j] - m.aY[i], dz = m.aZ[j] - m.aZ[i];
+                double rr = m.aR[i] + m.aR[j] + m.dSide;
+                c += j != i && dx * dx + dy * dy + dz * dz < rr * rr;
+            }
+            if (c > most) most = c;
+        }
+        CHECK(m.nCol >= most && most > 6, "row width %d holds the most crowded row (%d)", m.nCol, most);
+    }
     md_model_free(&m);
 }
 

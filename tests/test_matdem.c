@@ -34,6 +34,7 @@ static const char *g_test = "";
 #include "t_stability.c"
 #include "t_groups.c"
 #include "t_sweep.c"
+#include "t_kernel.c"
 
 int main(void)
 {
@@ -43,6 +44,7 @@ int main(void)
     run_stability_tests();
     run_groups_tests();
     run_sweep_tests();
+    run_kernel_tests();
     printf("%d passed, %d failed\n", g_pass, g_fail);
     return g_fail ? 1 : 0;
 }
