@@ -668,8 +668,17 @@ MD_API md_result md_history_write_csv(const md_history *h, const char *path);
              MATS materials          CRKS crack log
              ARAY one array: u8 table (a, m, s), u8 occurrence, u16 name
                   length, name, u32 entry size, u64 entries, bytes
-             GRPS reserved for the group table (names -> ids)
+             GRPS the group table and the force cuts (section 15): u32
+                  count, each group name[32] (NUL, zero-padded) u32 protect
+                  i32 mat u32 n, n u32 ids ascending; u32 count (<= 32), each
+                  cut u32 nA u32 nB, nA + nB u32 ids ascending. Optional:
+                  files from before it load with no groups.
              END  last; nothing follows
+   MODL's integer and double lists are length-prefixed and only grow (the
+   first files had 11 and 7 entries; watchdog, domain, reference_kernel,
+   needPrime and the last dT check came later): a reader uses the entries it
+   knows and gives missing ones md_model_init's defaults, so older files
+   still load and the version stays 1.
    A reader skips chunks it does not know (their checksum is still checked),
    so groups, clumps or new state can come as new chunks. Arrays are matched
    by name; a missing or unknown array is refused. */
@@ -4466,7 +4475,12 @@ MD_API md_result md_history_write_csv(const md_history *h, const char *path)
 /* ---- checkpoint: writer ---- */
 #define MD__CK_VERSION 1u
 #define MD__CK_ORDER 0x01020304u
-enum { MD__CK_MODL_INTS = 11, MD__CK_MODL_DBLS = 7, MD__CK_MAT_DBLS = 20, MD__CK_CRACK_BYTES = 44 };
+/* MODL's two lists only grow: _V1 is what the first files have (the least a
+   reader accepts), the full lengths are what this build writes; a reader
+   takes the entries it knows and gives missing ones their md_model_init
+   defaults, so neither the format version nor old files change */
+enum { MD__CK_MODL_INTS_V1 = 11, MD__CK_MODL_DBLS_V1 = 7, MD__CK_MODL_INTS = 16, MD__CK_MODL_DBLS = 14,
+       MD__CK_MAT_DBLS = 20, MD__CK_CRACK_BYTES = 44, MD__CK_MAX_CUTS = 32 };
 
 static void md__le(unsigned char *p, uint64_t v, int n)
 {
@@ -4584,11 +4598,20 @@ MD_API md_result md_checkpoint_write(md_model *m, md_write_fn write, void *user)
     md__buf_le(&b, (uint64_t)m->rebuild_every_step, 8); md__buf_le(&b, (uint64_t)m->step, 8);
     md__buf_le(&b, (uint64_t)m->needRebuild, 8); md__buf_le(&b, (uint64_t)m->anyMoved, 8);
     md__buf_le(&b, (uint64_t)m->nRebuild, 8);
+    /* appended after version 1's eleven: settings that change how md_step
+       goes on (the watchdog's dT check runs on dtChecked, a pending prime
+       recomputes accelerations, the reference kernel rounds differently).
+       Flags are written as 0/1 so that the reader can insist on that. */
+    md__buf_le(&b, (uint64_t)(m->watchdog != 0), 8); md__buf_le(&b, (uint64_t)(m->domain_on != 0), 8);
+    md__buf_le(&b, (uint64_t)(m->reference_kernel != 0), 8); md__buf_le(&b, (uint64_t)(m->needPrime != 0), 8);
+    md__buf_le(&b, (uint64_t)m->dtChecked, 8);
     md__buf_le(&b, MD__CK_MODL_DBLS, 4);
     md__buf_le(&b, md__dbits(m->dT), 8); md__buf_le(&b, md__dbits(m->dSide), 8);
     md__buf_le(&b, md__dbits(m->dSide_rate), 8); md__buf_le(&b, md__dbits(m->gravity), 8);
     md__buf_le(&b, md__dbits(m->damping_rate), 8); md__buf_le(&b, md__dbits(m->time), 8);
     md__buf_le(&b, md__dbits(m->energy0), 8);
+    for (k = 0; k < 6; k++) md__buf_le(&b, md__dbits(m->domain[k]), 8); /* appended, like the integers */
+    md__buf_le(&b, md__dbits(m->dtCheckedValue), 8);
     md__ckw_chunk(&w, "MODL", &b);
     /* MATS: name and the 20 numbers of each material */
     b.n = 0;
@@ -4615,8 +4638,35 @@ MD_API md_result md_checkpoint_write(md_model *m, md_write_fn write, void *user)
         md__buf_le(&b, md__dbits(k2->z), 8);
     }
     md__ckw_chunk(&w, "CRKS", &b);
-    /* GRPS: the group table (names -> ids) goes here as its own chunk once
-       md_model has one; readers that predate it skip it */
+    /* GRPS: the group table and the force cuts, always written (empty too)
+       so that a saved file does not depend on whether groups were ever used;
+       readers that predate it skip it. Ids are u32 (all < aNum). */
+    b.n = 0;
+    md__buf_le(&b, (uint64_t)m->nGroup, 4);
+    for (k = 0; k < m->nGroup; k++) {
+        const md_group *g = &m->groups[k];
+        char name[32];
+        int q;
+        /* the bytes after the NUL are zero whatever the struct held: the
+           reader refuses anything else, which catches more damage */
+        memset(name, 0, sizeof name);
+        for (q = 0; q < 31 && g->name[q]; q++) name[q] = g->name[q];
+        md__buf_put(&b, name, 32);
+        md__buf_le(&b, (uint64_t)(g->protect != 0), 4);
+        md__buf_le(&b, (uint32_t)g->mat, 4);
+        md__buf_le(&b, (uint64_t)g->n, 4);
+        for (q = 0; q < g->n; q++) md__buf_le(&b, (uint32_t)g->ids[q], 4);
+    }
+    md__buf_le(&b, (uint64_t)m->nForceCut, 4);
+    for (k = 0; k < m->nForceCut; k++) {
+        const md_force_cut *c = &m->forceCuts[k];
+        int q;
+        md__buf_le(&b, (uint64_t)c->nA, 4);
+        md__buf_le(&b, (uint64_t)c->nB, 4);
+        for (q = 0; q < c->nA; q++) md__buf_le(&b, (uint32_t)c->a[q], 4);
+        for (q = 0; q < c->nB; q++) md__buf_le(&b, (uint32_t)c->b[q], 4);
+    }
+    md__ckw_chunk(&w, "GRPS", &b);
     /* ARAY: every array of the three tables, straight from memory */
     n = md__a_fields(m, f); md__ckw_table(&w, 'a', f, n, (uint64_t)m->aNum);
     n = md__m_fields(m, f); md__ckw_table(&w, 'm', f, n, (uint64_t)m->mNum);
@@ -4690,7 +4740,7 @@ static int md__ckr_skip(md__ckr *r, uint64_t n)
 typedef struct md__ckl {
     md__ckr r;
     md_model t;
-    int have_modl, have_mats, have_crks;
+    int have_modl, have_mats, have_crks, have_grps;
     char why[200];
 } md__ckl;
 
@@ -4717,13 +4767,27 @@ static int md__ck_modl(md__ckl *L, const unsigned char *p, uint64_t len)
     md_model *t = &L->t;
     md__field f[MD__MAX_FIELDS];
     uint64_t ni, nd, v[MD__CK_MODL_INTS], need, left = L->r.len - L->r.pos;
+    double dv[MD__CK_MODL_DBLS];
     int k;
     if (len < 4) return md__ck_bad(L, "MODL chunk too short");
     ni = md__unle(p, 4);
-    if (ni < MD__CK_MODL_INTS || ni > 1000 || len < 8 + 8 * ni) return md__ck_bad(L, "MODL chunk: bad integer count");
+    if (ni < MD__CK_MODL_INTS_V1 || ni > 1000 || len < 8 + 8 * ni) return md__ck_bad(L, "MODL chunk: bad integer count");
     nd = md__unle(p + 4 + 8 * ni, 4);
-    if (nd < MD__CK_MODL_DBLS || nd > 1000 || len != 8 + 8 * (ni + nd)) return md__ck_bad(L, "MODL chunk: bad length");
-    for (k = 0; k < MD__CK_MODL_INTS; k++) v[k] = md__unle(p + 4 + 8 * k, 8);
+    if (nd < MD__CK_MODL_DBLS_V1 || nd > 1000 || len != 8 + 8 * (ni + nd)) return md__ck_bad(L, "MODL chunk: bad length");
+    /* entries a shorter (older) list lacks get md_model_init's values; those
+       of a longer (newer) one are passed over */
+    v[11] = 1;                   /* watchdog on */
+    v[12] = 0;                   /* no domain */
+#ifdef MATDEM_REFERENCE_KERNEL
+    v[13] = 1;
+#else
+    v[13] = 0;
+#endif
+    v[14] = 0;                   /* needPrime: version-1 loaders left it 0, so old files step on as before */
+    v[15] = 0;                   /* dtChecked: the watchdog checks dT at the first step */
+    for (k = 0; k < MD__CK_MODL_DBLS; k++) dv[k] = 0;
+    for (k = 0; k < MD__CK_MODL_INTS && (uint64_t)k < ni; k++) v[k] = md__unle(p + 4 + 8 * k, 8);
+    for (k = 0; k < MD__CK_MODL_DBLS && (uint64_t)k < nd; k++) dv[k] = md__bitsd(md__unle(p + 8 + 8 * ni + 8 * k, 8));
     if (v[0] < 1 || v[0] > 0x7ffffff0u) return md__ck_bad(L, "aNum %llu out of range", (unsigned long long)v[0]);
     if (v[1] > v[0] - 1) return md__ck_bad(L, "mNum %llu > aNum - 1", (unsigned long long)v[1]);
     /* a row cannot list more elements than there are: this bounds the slot
@@ -4733,12 +4797,19 @@ static int md__ck_modl(md__ckl *L, const unsigned char *p, uint64_t len)
         return md__ck_bad(L, "MODL chunk: a setting out of range");
     t->aNum = (int)v[0]; t->mNum = (int)v[1]; t->nCol = (int)v[2]; t->dims = (int)v[3];
     t->shear = (int)v[4]; t->track_energy = (int)v[5]; t->rebuild_every_step = (int)v[6];
+    if (v[11] > 1 || v[12] > 1 || v[13] > 1 || v[14] > 1) return md__ck_bad(L, "MODL chunk: a flag is not 0 or 1");
     t->step = (int64_t)v[7]; t->needRebuild = (int)v[8]; t->anyMoved = (int)v[9]; t->nRebuild = (int)v[10];
-    p += 8 + 8 * ni;
-    t->dT = md__bitsd(md__unle(p, 8)); t->dSide = md__bitsd(md__unle(p + 8, 8));
-    t->dSide_rate = md__bitsd(md__unle(p + 16, 8)); t->gravity = md__bitsd(md__unle(p + 24, 8));
-    t->damping_rate = md__bitsd(md__unle(p + 32, 8)); t->time = md__bitsd(md__unle(p + 40, 8));
-    t->energy0 = md__bitsd(md__unle(p + 48, 8));
+    t->watchdog = (int)v[11]; t->domain_on = (int)v[12]; t->reference_kernel = (int)v[13];
+    t->needPrime = (int)v[14]; t->dtChecked = (int64_t)v[15];
+    t->dT = dv[0]; t->dSide = dv[1]; t->dSide_rate = dv[2]; t->gravity = dv[3];
+    t->damping_rate = dv[4]; t->time = dv[5]; t->energy0 = dv[6];
+    for (k = 0; k < 6; k++) t->domain[k] = dv[7 + k];
+    t->dtCheckedValue = dv[13];
+    /* an active domain is what md_set_domain accepts; an inactive one is
+       kept bit for bit, whatever it holds */
+    for (k = 0; t->domain_on && k < 3; k++)
+        if (!(t->domain[k] < t->domain[3 + k]) || !isfinite(t->domain[k]) || !isfinite(t->domain[3 + k]))
+            return md__ck_bad(L, "MODL chunk: the domain is not lo < hi, finite");
     /* the element and active arrays must all be in the rest of the file:
        a count larger than that is a lie, refused before any allocation */
     need = v[0] * md__table_bytes(f, md__a_fields(t, f));
@@ -4793,6 +4864,115 @@ static int md__ck_crks(md__ckl *L, const unsigned char *p, uint64_t len)
         c->x = md__bitsd(md__unle(e + 20, 8)); c->y = md__bitsd(md__unle(e + 28, 8)); c->z = md__bitsd(md__unle(e + 36, 8));
     }
     L->t.nCrack = L->t.capCrack = (int64_t)n;
+    return 1;
+}
+
+/* one id list of GRPS at *pos: n u32 ids, each a real element (0..aNum-2)
+   and strictly ascending as md_group promises (md__in_sorted relies on it).
+   n was read from the file: it is checked against the bytes that remain
+   before the list is allocated. */
+static int md__ck_ids(md__ckl *L, const unsigned char *p, uint64_t len, uint64_t *pos, uint64_t n,
+                      int **out, const char *what, int which)
+{
+    uint64_t k;
+    int *ids;
+    *out = NULL;
+    if (n > (len - *pos) / 4) return md__ck_bad(L, "GRPS chunk: %s %d claims %llu ids, %llu bytes are left", what,
+                                                which, (unsigned long long)n, (unsigned long long)(len - *pos));
+    ids = (int *)md__alloc((size_t)n, sizeof(int));
+    if (!ids) return md__ck_bad(L, "out of memory");
+    for (k = 0; k < n; k++) {
+        uint64_t id = md__unle(p + *pos + 4 * k, 4);
+        if (id + 2 > (uint64_t)L->t.aNum || (k > 0 && (int)id <= ids[k - 1])) {
+            MD_FREE(ids);
+            return md__ck_bad(L, "GRPS chunk: %s %d: id %llu (entry %llu) out of range or not ascending", what, which,
+                              (unsigned long long)id, (unsigned long long)k);
+        }
+        ids[k] = (int)id;
+    }
+    *pos += 4 * n;
+    *out = ids;
+    return 1;
+}
+
+static int md__ck_cmp_group_name(const void *a, const void *b)
+{
+    return strcmp((*(const md_group *const *)a)->name, (*(const md_group *const *)b)->name);
+}
+
+/* GRPS: u32 nGroup, each { name[32] NUL-padded, u32 protect, i32 mat, u32 n,
+   n u32 ids }, then u32 nForceCut, each { u32 nA, u32 nB, nA + nB u32 ids }.
+   Everything is built into L->t with its counts kept up to date, so a
+   refusal half way is freed by md_model_free(&L->t) and nothing leaks. */
+static int md__ck_grps(md__ckl *L, const unsigned char *p, uint64_t len)
+{
+    md_model *t = &L->t;
+    uint64_t pos = 4, n, k;
+    const md_group **sorted;
+    if (len < 8) return md__ck_bad(L, "GRPS chunk too short");
+    n = md__unle(p, 4);
+    /* 44 bytes at least per group and 4 for the cut count */
+    if (n > (len - 8) / 44) return md__ck_bad(L, "GRPS chunk: %llu groups cannot fit in %llu bytes",
+                                              (unsigned long long)n, (unsigned long long)len);
+    t->groups = (md_group *)md__calloc((size_t)(n ? n : 1), sizeof(md_group));
+    if (!t->groups) return md__ck_bad(L, "out of memory");
+    t->capGroup = (int)n;
+    for (k = 0; k < n; k++) {
+        md_group *g = &t->groups[k];
+        uint64_t cnt, q, nl;
+        if (len - pos < 44) return md__ck_bad(L, "GRPS chunk: group %d cut short", (int)k);
+        memcpy(g->name, p + pos, 32);
+        for (nl = 0; nl < 32 && g->name[nl]; nl++) {}
+        for (q = nl; q < 32 && !g->name[q]; q++) {}
+        if (nl == 0 || nl == 32 || q != 32 || strncmp(g->name, "group", 5) == 0)
+            return md__ck_bad(L, "GRPS chunk: group %d: the name is empty, not NUL-terminated, not zero-padded "
+                              "or reserved", (int)k);
+        if (md__unle(p + pos + 32, 4) > 1) return md__ck_bad(L, "GRPS chunk: group '%s': protect is not 0 or 1", g->name);
+        g->protect = (int)md__unle(p + pos + 32, 4);
+        g->mat = (int)(int32_t)(uint32_t)md__unle(p + pos + 36, 4);
+        cnt = md__unle(p + pos + 40, 4);
+        /* mat against nMat in md__ck_validate: MATS may come after GRPS */
+        if (g->mat < -1) return md__ck_bad(L, "GRPS chunk: group '%s': material %d", g->name, g->mat);
+        pos += 44;
+        if (!md__ck_ids(L, p, len, &pos, cnt, &g->ids, "group", (int)k)) return 0;
+        g->n = g->cap = (int)cnt;
+        t->nGroup = (int)k + 1; /* from here md_model_free frees its ids */
+    }
+    /* names are the keys of md_get_group: one per name */
+    if (n > 1) {
+        sorted = (const md_group **)md__alloc((size_t)n, sizeof *sorted);
+        if (!sorted) return md__ck_bad(L, "out of memory");
+        for (k = 0; k < n; k++) sorted[k] = &t->groups[k];
+        qsort(sorted, (size_t)n, sizeof *sorted, md__ck_cmp_group_name);
+        for (k = 1; k < n && strcmp(sorted[k - 1]->name, sorted[k]->name) != 0; k++) {}
+        if (k < n) {
+            int dup = (int)(sorted[k] - t->groups);
+            MD_FREE(sorted);
+            return md__ck_bad(L, "GRPS chunk: group name '%s' appears twice", t->groups[dup].name);
+        }
+        MD_FREE(sorted);
+    }
+    if (len - pos < 4) return md__ck_bad(L, "GRPS chunk: no force-cut count");
+    n = md__unle(p + pos, 4);
+    pos += 4;
+    /* md_remove_group_force keeps at most 32, and each needs 8 bytes */
+    if (n > MD__CK_MAX_CUTS || n > (len - pos) / 8)
+        return md__ck_bad(L, "GRPS chunk: %llu force cuts (at most %d, 8 bytes each)", (unsigned long long)n, MD__CK_MAX_CUTS);
+    t->forceCuts = (md_force_cut *)md__calloc((size_t)(n ? n : 1), sizeof(md_force_cut));
+    if (!t->forceCuts) return md__ck_bad(L, "out of memory");
+    for (k = 0; k < n; k++) {
+        md_force_cut *c = &t->forceCuts[k];
+        uint64_t na, nb;
+        if (len - pos < 8) return md__ck_bad(L, "GRPS chunk: force cut %d cut short", (int)k);
+        na = md__unle(p + pos, 4); nb = md__unle(p + pos + 4, 4);
+        pos += 8;
+        t->nForceCut = (int)k + 1; /* calloc'ed: a and b are NULL until read, freed either way */
+        if (!md__ck_ids(L, p, len, &pos, na, &c->a, "force cut", (int)k)) return 0;
+        c->nA = (int)na;
+        if (!md__ck_ids(L, p, len, &pos, nb, &c->b, "force cut", (int)k)) return 0;
+        c->nB = (int)nb;
+    }
+    if (pos != len) return md__ck_bad(L, "GRPS chunk: %llu bytes too many", (unsigned long long)(len - pos));
     return 1;
 }
 
@@ -4875,6 +5055,9 @@ static int md__ck_validate(md__ckl *L)
     for (c = 0; c < t->nCrack; c++)
         if (t->cracks[c].i < -1 || t->cracks[c].i >= t->aNum - 1 || t->cracks[c].j < -1 || t->cracks[c].j >= t->aNum - 1)
             return md__ck_bad(L, "crack %lld names an element out of range", (long long)c);
+    for (k = 0; k < t->nGroup; k++) /* md_group_mat2model indexes Mats by it */
+        if (t->groups[k].mat >= t->nMat)
+            return md__ck_bad(L, "group '%s': material %d does not exist", t->groups[k].name, t->groups[k].mat);
     return 1;
 }
 
@@ -4908,15 +5091,19 @@ static int md__ck_parse(md__ckl *L)
                               (unsigned long long)len, (unsigned long long)(left >= 4 ? left - 4 : 0));
         if (strcmp(tag, "ARAY") == 0) ok = md__ck_array(L, len);
         else if (strcmp(tag, "END ") == 0) { end = 1; if (len) return md__ck_bad(L, "END chunk not empty"); }
-        else if (strcmp(tag, "MODL") == 0 || strcmp(tag, "MATS") == 0 || strcmp(tag, "CRKS") == 0) {
-            int *seen = tag[1] == 'O' ? &L->have_modl : tag[1] == 'A' ? &L->have_mats : &L->have_crks;
+        else if (strcmp(tag, "MODL") == 0 || strcmp(tag, "MATS") == 0 || strcmp(tag, "CRKS") == 0 ||
+                 strcmp(tag, "GRPS") == 0) {
+            /* GRPS is optional (files of before the group table have none) */
+            int *seen = tag[1] == 'O' ? &L->have_modl : tag[1] == 'A' ? &L->have_mats :
+                        tag[1] == 'R' && tag[0] == 'C' ? &L->have_crks : &L->have_grps;
             unsigned char *p;
             if (*seen) return md__ck_bad(L, "chunk '%s' appears twice", tag);
             if (tag[1] != 'O' && !L->have_modl) return md__ck_bad(L, "chunk '%s' before MODL", tag);
             p = (unsigned char *)md__alloc((size_t)len, 1); /* len <= bytes left */
             if (!p) return md__ck_bad(L, "out of memory");
             ok = md__ckr_read(&L->r, p, len);
-            if (ok) ok = tag[1] == 'O' ? md__ck_modl(L, p, len) : tag[1] == 'A' ? md__ck_mats(L, p, len) : md__ck_crks(L, p, len);
+            if (ok) ok = tag[1] == 'O' ? md__ck_modl(L, p, len) : tag[1] == 'A' ? md__ck_mats(L, p, len) :
+                         tag[0] == 'C' ? md__ck_crks(L, p, len) : md__ck_grps(L, p, len);
             *seen = 1;
             MD_FREE(p);
         } else

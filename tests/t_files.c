@@ -472,6 +472,38 @@ static int tf_models_equal(md_model *a, md_model *b, char *why, size_t nwhy)
         snprintf(why, nwhy, "counts or scalars differ");
         return 0;
     }
+    /* the settings that came after version 1 of the format */
+    if (a->watchdog != b->watchdog || a->domain_on != b->domain_on || memcmp(a->domain, b->domain, sizeof a->domain) ||
+        a->reference_kernel != b->reference_kernel || a->needPrime != b->needPrime || a->dtChecked != b->dtChecked ||
+        memcmp(&a->dtCheckedValue, &b->dtCheckedValue, sizeof a->dtCheckedValue) || a->shear != b->shear ||
+        a->track_energy != b->track_energy || a->rebuild_every_step != b->rebuild_every_step ||
+        a->anyMoved != b->anyMoved || a->nRebuild != b->nRebuild ||
+        memcmp(&a->gravity, &b->gravity, sizeof a->gravity) || memcmp(&a->damping_rate, &b->damping_rate, 8) ||
+        memcmp(&a->dSide_rate, &b->dSide_rate, 8)) {
+        snprintf(why, nwhy, "settings differ");
+        return 0;
+    }
+    /* the group table and the force cuts, element by element */
+    if (a->nGroup != b->nGroup || a->nForceCut != b->nForceCut) {
+        snprintf(why, nwhy, "group or force-cut counts differ (%d/%d, %d/%d)", a->nGroup, b->nGroup, a->nForceCut, b->nForceCut);
+        return 0;
+    }
+    for (k = 0; k < a->nGroup; k++) {
+        const md_group *p = &a->groups[k], *q = &b->groups[k];
+        if (strcmp(p->name, q->name) || p->n != q->n || p->protect != q->protect || p->mat != q->mat ||
+            (p->n && memcmp(p->ids, q->ids, (size_t)p->n * sizeof *p->ids))) {
+            snprintf(why, nwhy, "group %d ('%s') differs", k, p->name);
+            return 0;
+        }
+    }
+    for (k = 0; k < a->nForceCut; k++) {
+        const md_force_cut *p = &a->forceCuts[k], *q = &b->forceCuts[k];
+        if (p->nA != q->nA || p->nB != q->nB || (p->nA && memcmp(p->a, q->a, (size_t)p->nA * sizeof(int))) ||
+            (p->nB && memcmp(p->b, q->b, (size_t)p->nB * sizeof(int)))) {
+            snprintf(why, nwhy, "force cut %d differs", k);
+            return 0;
+        }
+    }
     if (memcmp(a->Mats, b->Mats, (size_t)a->nMat * sizeof *a->Mats)) { /* no padding in md_material */
         snprintf(why, nwhy, "materials differ");
         return 0;
@@ -535,6 +567,136 @@ static void test_checkpoint_roundtrip(void)
     md_model_free(&b);
 }
 
+/* groups on a tf_block model: "upper" (actives above the lowest row) and
+   "lower" (the lowest row) with no force between them, "floor" (the walls)
+   protected and with material 0, "none" empty */
+static void tf_add_groups(md_model *m)
+{
+    int up[400], lo[400], fl[400], nu = 0, nl = 0, nf = 0, i;
+    md_real zmin = m->aZ[0];
+    for (i = 0; i < m->mNum; i++) if (m->aZ[i] < zmin) zmin = m->aZ[i];
+    for (i = 0; i < m->mNum; i++) {
+        if (m->aZ[i] < zmin + 0.004) lo[nl++] = i;
+        else up[nu++] = i;
+    }
+    for (i = m->mNum; i < m->aNum - 1; i++) fl[nf++] = i;
+    /* given in descending order: md_add_group sorts */
+    for (i = 0; i < nu / 2; i++) { int t = up[i]; up[i] = up[nu - 1 - i]; up[nu - 1 - i] = t; }
+    md_add_group(m, "upper", nu, up);
+    md_add_group(m, "lower", nl, lo);
+    md_add_group(m, "floor", nf, fl);
+    md_add_group(m, "none", 0, NULL);
+    md_set_group_mat(m, "floor", 0);
+    md_protect_group(m, "floor", 1);
+    md_remove_group_force(m, "upper", "lower");
+}
+
+/* is any element of group g1 in a row of g2 or the other way? */
+static int tf_pairs_between(const md_model *m, const char *g1, const char *g2)
+{
+    const md_group *a = md_get_group(m, g1), *b = md_get_group(m, g2);
+    int i, c, n = 0;
+    if (!a || !b || !m->nBall) return -1;
+    for (i = 0; i < m->mNum; i++) {
+        int ina = md__in_sorted(a->ids, a->n, i), inb = md__in_sorted(b->ids, b->n, i);
+        for (c = 0; c < m->nCol; c++) {
+            int j = m->nBall[(size_t)i * m->nCol + c];
+            if (j == m->aNum - 1) continue;
+            if ((ina && md__in_sorted(b->ids, b->n, j)) || (inb && md__in_sorted(a->ids, a->n, j))) n++;
+        }
+    }
+    return n;
+}
+
+static void test_checkpoint_groups(void)
+{
+    md_model a, b;
+    tf_sink s = {NULL, 0, 0}, s2 = {NULL, 0, 0};
+    char why[128] = "";
+    double lo[3] = {-1, -1, -1}, hi[3] = {1, 1, 1};
+    int before, del = 0, k;
+    TEST("checkpoint: groups, protection, group materials, force cuts and the later settings round trip; "
+         "the model steps on to the same bits");
+    tf_block(&a, 12, 6);
+    {
+        /* the lowest row touches the one above: the cut below has pairs to remove */
+        int up[400], lo2[400], nu = 0, nl = 0, i;
+        md_real zmin = a.aZ[0];
+        for (i = 0; i < a.mNum; i++) if (a.aZ[i] < zmin) zmin = a.aZ[i];
+        for (i = 0; i < a.mNum; i++) { if (a.aZ[i] < zmin + 0.004) lo2[nl++] = i; else up[nu++] = i; }
+        md_add_group(&a, "upper", nu, up); md_add_group(&a, "lower", nl, lo2);
+        before = tf_pairs_between(&a, "upper", "lower");
+        md_del_group(&a, "upper"); md_del_group(&a, "lower");
+    }
+    CHECK(before > 0, "the two groups touch before the cut (%d slots)", before);
+    tf_add_groups(&a);
+    CHECK(a.nGroup == 4 && a.nForceCut == 1 && tf_pairs_between(&a, "upper", "lower") == 0 && a.needPrime == 1,
+          "groups (%d), one cut (%d), no pairs across it, a prime pending (%d)", a.nGroup, a.nForceCut, a.needPrime);
+    /* settings away from their defaults, so the loaded values cannot be
+       defaults by luck */
+    md_set_domain(&a, lo, hi);
+    a.dtChecked = a.step - 3;
+    a.dtCheckedValue = a.dT * 0.5;
+    CHECK(md_checkpoint_write(&a, tf_sink_write, &s) == MD_OK, "write: %s", a.error);
+    md_model_init(&b, NULL);
+    CHECK(md_checkpoint_load_memory(&b, s.p, s.n) == MD_OK, "load: %s", b.error);
+    CHECK(tf_models_equal(&a, &b, why, sizeof why), "loaded = saved, groups element by element: %s", why);
+    CHECK(b.domain_on == 1 && b.watchdog == 1 && b.needPrime == 1 && b.dtChecked == a.step - 3, "settings loaded");
+    CHECK(md_checkpoint_write(&b, tf_sink_write, &s2) == MD_OK && s2.n == s.n && memcmp(s.p, s2.p, s.n) == 0,
+          "saving the loaded model gives the same bytes");
+    /* protection and group materials act in the loaded model */
+    CHECK(md_del_group(&b, "floor") == MD_ERR_STATE && md_del_element(&b, 1, &b.groups[2].ids[0], NULL) == MD_ERR_STATE,
+          "the protected group and its elements cannot be deleted after loading");
+    CHECK(md_get_group(&b, "floor") && md_get_group(&b, "floor")->mat == 0, "the group material is there");
+    md_step(&a, 700);
+    md_step(&b, 700);
+    CHECK(a.nRebuild > 1, "the steps include neighbour rebuilds (%d)", a.nRebuild);
+    CHECK(tf_models_equal(&a, &b, why, sizeof why), "after 700 more steps each: %s", why);
+    CHECK(tf_pairs_between(&b, "upper", "lower") == 0, "the force cut holds through the loaded model's rebuilds");
+    /* renumbering after loading: the group table and the cut follow in both */
+    CHECK(md_del_element(&a, 1, &del, NULL) == MD_OK && md_del_element(&b, 1, &del, NULL) == MD_OK,
+          "deleting an element: %s %s", a.error, b.error);
+    for (k = 0; k < 2; k++) { md_group_mat2model(k ? &b : &a); md_step(k ? &b : &a, 300); }
+    CHECK(tf_models_equal(&a, &b, why, sizeof why) && tf_pairs_between(&b, "upper", "lower") == 0,
+          "after a deletion, groupMat2Model and 300 steps each: %s", why);
+    free(s.p); free(s2.p);
+    md_model_free(&a);
+    md_model_free(&b);
+}
+
+/* files of before the group table and the later settings (format version 1
+   with MODL lists of 11 and 7): they load, with md_model_init's defaults */
+static void test_checkpoint_v1(void)
+{
+    FILE *f = fopen("tests/corpus/seed_v1_2d_cracks.mdck", "rb");
+    unsigned char *buf;
+    long n = 0;
+    md_model m, m2;
+    tf_sink s = {NULL, 0, 0};
+    char why[128] = "";
+    TEST("checkpoint: a file of the first layout (no GRPS, short MODL lists) loads with defaults");
+    if (!f) { CHECK(0, "tests/corpus/seed_v1_2d_cracks.mdck missing"); return; }
+    fseek(f, 0, SEEK_END); n = ftell(f); fseek(f, 0, SEEK_SET);
+    buf = (unsigned char *)malloc((size_t)(n > 0 ? n : 1));
+    if (n > 0 && fread(buf, 1, (size_t)n, f) != (size_t)n) n = 0;
+    fclose(f);
+    CHECK(n > 48 && md__unle(buf + 36, 4) == 11 && memcmp(buf + 24, "MODL", 4) == 0, "the file has the 11-integer MODL");
+    md_model_init(&m, NULL);
+    CHECK(md_checkpoint_load_memory(&m, buf, (size_t)n) == MD_OK, "load: %s", m.error);
+    CHECK(m.watchdog == 1 && m.domain_on == 0 && m.needPrime == 0 && m.dtChecked == 0 && m.nGroup == 0 &&
+          m.nForceCut == 0 && m.mNum > 0, "defaults: watchdog %d, domain %d, needPrime %d, groups %d",
+          m.watchdog, m.domain_on, m.needPrime, m.nGroup);
+    /* saved again it is a file of the present layout that loads to the same */
+    CHECK(md_checkpoint_write(&m, tf_sink_write, &s) == MD_OK, "write");
+    md_model_init(&m2, NULL);
+    CHECK(md_checkpoint_load_memory(&m2, s.p, s.n) == MD_OK && tf_models_equal(&m, &m2, why, sizeof why),
+          "resaved in the present layout: %s %s", m2.error, why);
+    md_step(&m, 50); md_step(&m2, 50);
+    CHECK(tf_models_equal(&m, &m2, why, sizeof why), "both step on alike: %s", why);
+    md_model_free(&m); md_model_free(&m2);
+    free(buf); free(s.p);
+}
+
 /* the chunk at byte offset *pos: tag, length; returns the payload offset */
 static size_t tf_chunk(const unsigned char *p, size_t pos, char tag[5], uint64_t *len)
 {
@@ -564,6 +726,7 @@ static void test_checkpoint_hostile(void)
     uint64_t len;
     TEST("checkpoint: every truncation and byte flip refused, hostile counts refused, unknown chunks skipped");
     tf_block(&a, 4, 3);
+    tf_add_groups(&a); /* the GRPS chunk with groups and a cut goes through every truncation and flip too */
     md_checkpoint_write(&a, tf_sink_write, &s);
     md_model_init(&b, NULL);
     md_checkpoint_load_memory(&b, s.p, s.n); /* b: a valid model that must survive every refusal */
@@ -593,6 +756,75 @@ static void test_checkpoint_hostile(void)
         pos = pay + (size_t)len + 4;
     }
     CHECK(modl == 24 && nball > 0, "chunks found");
+    /* GRPS: hostile counts, ids and names with a good checksum */
+    {
+        size_t grps = 0, pay, g0, g1, cut;
+        uint64_t n0, n1, n2;
+        for (pos = 24; pos + 12 <= s.n;) {
+            size_t p2 = tf_chunk(s.p, pos, tag, &len);
+            if (strcmp(tag, "GRPS") == 0) grps = pos;
+            pos = p2 + (size_t)len + 4;
+        }
+        CHECK(grps > 0 && md__unle(s.p + grps + 12, 4) == 4, "GRPS chunk with 4 groups found");
+        pay = grps + 12; g0 = pay + 4;
+        n0 = md__unle(s.p + g0 + 40, 4);                    /* upper */
+        g1 = g0 + 44 + 4 * (size_t)n0; n1 = md__unle(s.p + g1 + 40, 4); /* lower */
+        n2 = md__unle(s.p + g1 + 44 + 4 * n1 + 40, 4);      /* floor */
+        cut = g1 + 44 + 4 * (size_t)n1 + 44 + 4 * (size_t)n2 + 44; /* after "none" */
+        CHECK(n0 >= 2 && n1 >= 1 && n2 >= 1 && md__unle(s.p + cut, 4) == 1, "layout as expected");
+        {
+            struct { size_t at; uint64_t v; int bytes; const char *want; } ed[] = {
+                {0, (uint64_t)1 << 30, 4, "cannot fit"},       /* group count */
+                {4 + 40, (uint64_t)1 << 30, 4, "claims"},      /* id count of a group */
+                {4 + 44, 0, 4, "ascending"},                   /* second id: replaced below by the first */
+                {4 + 44, 0, 4, "out of range"},                /* first id = the virtual element (below) */
+                {4 + 32, 2, 4, "protect"},
+                {4 + 36, 1, 4, "material"},                    /* 1 material in the model */
+                {4 + 36, (uint32_t)-2, 4, "material"},
+                {4, 0, 1, "name"},                             /* empty name */
+                {0, 0, 0, "name"},                             /* no NUL: 32 letters (below) */
+                {4 + 20, 'x', 1, "name"},                      /* not zero-padded */
+                {0, 0, 0, "twice"},                            /* duplicate name (below) */
+                {0, 0, 0, "reserved"},                         /* "group..." (below) */
+                {0, 33, 4, "force cuts"},                      /* cut count (at cut) */
+                {0, (uint64_t)1 << 30, 4, "claims"},           /* a cut's nA (at cut + 4) */
+                {0, 0, 0, "too many"},                         /* a trailing byte (below) */
+            };
+            int e, ne = (int)(sizeof ed / sizeof ed[0]);
+            for (e = 0; e < ne; e++) {
+                size_t n = s.n;
+                memcpy(q, s.p, s.n);
+                if (e == 2) memcpy(q + g0 + 48, q + g0 + 44, 4);
+                else if (e == 3) md__le(q + g0 + 44, (uint64_t)a.aNum - 1, 4);
+                else if (e == 8) memset(q + g0, 'x', 32);
+                else if (e == 10) memcpy(q + g0, q + g1, 32);
+                else if (e == 11) memcpy(q + g0, "groupX", 6);
+                else if (e == 12) md__le(q + cut, ed[e].v, 4);
+                else if (e == 13) md__le(q + cut + 4, ed[e].v, 4);
+                else if (e == 14) {
+                    /* one byte more in the chunk: its length grows, the rest moves up */
+                    size_t end = grps + 12 + (size_t)md__unle(s.p + grps + 4, 8);
+                    memcpy(q, s.p, end);
+                    q[end] = 0;
+                    memcpy(q + end + 1, s.p + end, s.n - end);
+                    md__le(q + grps + 4, md__unle(s.p + grps + 4, 8) + 1, 8);
+                    n = s.n + 1;
+                } else md__le(q + pay + ed[e].at, ed[e].v, ed[e].bytes);
+                tf_recrc(q, grps);
+                CHECK(md_checkpoint_load_memory(&b, q, n) == MD_ERR_FORMAT && strstr(b.error, ed[e].want) &&
+                      tf_models_equal(&a, &b, why, sizeof why), "GRPS edit %d refused (%s): %s", e, ed[e].want, b.error);
+            }
+        }
+        /* without GRPS (a file of before it) the file loads with no groups */
+        {
+            size_t glen = 12 + (size_t)md__unle(s.p + grps + 4, 8) + 4;
+            memcpy(q, s.p, grps);
+            memcpy(q + grps, s.p + grps + glen, s.n - grps - glen);
+            CHECK(md_checkpoint_load_memory(&b, q, s.n - glen) == MD_OK && b.nGroup == 0 && b.nForceCut == 0,
+                  "a file without GRPS loads with no groups: %s", b.error);
+            md_checkpoint_load_memory(&b, s.p, s.n);
+        }
+    }
     /* aNum of 2^30 with a good checksum: refused before allocating */
     memcpy(q, s.p, s.n);
     md__le(q + modl + 12 + 4, (uint64_t)1 << 30, 8);
@@ -770,6 +1002,8 @@ static void run_files_tests(void)
     test_fields();
     test_history();
     test_checkpoint_roundtrip();
+    test_checkpoint_groups();
+    test_checkpoint_v1();
     test_checkpoint_hostile();
     test_corpus();
     test_csv_elements();
