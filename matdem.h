@@ -4877,7 +4877,7 @@ static int md__ck_ids(md__ckl *L, const unsigned char *p, uint64_t len, uint64_t
     uint64_t k;
     int *ids;
     *out = NULL;
-    if (n > (len - *pos) / 4) return md__ck_bad(L, "GRPS chunk: %s %d claims %llu ids, %llu bytes are left", what,
+    if (n > (len - *pos) / 4 || n > 0x7fffffff) return md__ck_bad(L, "GRPS chunk: %s %d claims %llu ids, %llu bytes are left", what,
                                                 which, (unsigned long long)n, (unsigned long long)(len - *pos));
     ids = (int *)md__alloc((size_t)n, sizeof(int));
     if (!ids) return md__ck_bad(L, "out of memory");
@@ -4912,7 +4912,7 @@ static int md__ck_grps(md__ckl *L, const unsigned char *p, uint64_t len)
     if (len < 8) return md__ck_bad(L, "GRPS chunk too short");
     n = md__unle(p, 4);
     /* 44 bytes at least per group and 4 for the cut count */
-    if (n > (len - 8) / 44) return md__ck_bad(L, "GRPS chunk: %llu groups cannot fit in %llu bytes",
+    if (n > (len - 8) / 44 || n > 0x7fffffff) return md__ck_bad(L, "GRPS chunk: %llu groups cannot fit in %llu bytes",
                                               (unsigned long long)n, (unsigned long long)len);
     t->groups = (md_group *)md__calloc((size_t)(n ? n : 1), sizeof(md_group));
     if (!t->groups) return md__ck_bad(L, "out of memory");

@@ -129,6 +129,25 @@ int main(void)
     md_model_init(&m, &d);
     block(&m, 0, 0, 2, 0); /* walls only */
     seed(&m, "tests/corpus/seed_walls.mdck");
+    /* the group table (GRPS): groups with a material, a protected one, an
+       empty one and a force cut; a domain and a pending prime in MODL */
+    d = md_default_model_desc();
+    d.dims = 2;
+    md_model_init(&m, &d);
+    block(&m, 3, 2, 4, -0.5);
+    {
+        const int lo[3] = {0, 1, 2}, hi[3] = {3, 4, 5}, walls[4] = {6, 7, 8, 9};
+        const double dlo[3] = {-1, -1, -1}, dhi[3] = {1, 1, 1};
+        md_add_group(&m, "lower", 3, lo);
+        md_add_group(&m, "upper", 3, hi);
+        md_add_group(&m, "floor", 4, walls);
+        md_add_group(&m, "none", 0, NULL);
+        md_set_group_mat(&m, "floor", 0);
+        md_protect_group(&m, "floor", 1);
+        md_remove_group_force(&m, "lower", "upper");
+        md_set_domain(&m, dlo, dhi);
+    }
+    seed(&m, "tests/corpus/seed_groups.mdck");
     return 0;
 }
 #endif
