@@ -4847,7 +4847,7 @@ MD_API md_result md_history_write_csv(const md_history *h, const char *path)
 }
 
 /* ---- checkpoint: writer ---- */
-#define MD__CK_VERSION 1u
+#define MD__CK_VERSION 2u /* 2: normal force as the vector nFnX/nFnY/nFnZ */
 #define MD__CK_ORDER 0x01020304u
 /* MODL's two lists only grow: _V1 is what the first files have (the least a
    reader accepts), the full lengths are what this build writes; a reader
@@ -5445,6 +5445,9 @@ static int md__ck_parse(md__ckl *L)
     if (!md__ckr_read(&L->r, hdr, 24)) return md__ck_bad(L, "shorter than the 24-byte header");
     memcpy(&order, hdr + 12, 4);
     if (memcmp(hdr, "MATDEMCK", 8) != 0) return md__ck_bad(L, "not a matdem.h checkpoint (magic)");
+    if (md__unle(hdr + 8, 4) == 1)
+        return md__ck_bad(L, "format version 1 (from before the normal force became the vector nFnX/nFnY/nFnZ); "
+                             "this build reads version %u", MD__CK_VERSION);
     if (md__unle(hdr + 8, 4) != MD__CK_VERSION)
         return md__ck_bad(L, "format version %u, this build reads %u", (unsigned)md__unle(hdr + 8, 4), MD__CK_VERSION);
     if (order != MD__CK_ORDER) return md__ck_bad(L, "written on a machine of the other byte order");

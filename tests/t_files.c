@@ -548,9 +548,15 @@ static void test_checkpoint_roundtrip(void)
     CHECK(tf_models_equal(&a, &b, why, sizeof why), "loaded = saved: %s", why);
     CHECK(md_checkpoint_write(&b, tf_sink_write, &s2) == MD_OK && s2.n == s.n && memcmp(s.p, s2.p, s.n) == 0,
           "saving the loaded model gives the same bytes");
-    md_step(&a, 700);
-    md_step(&b, 700);
-    CHECK(a.nRebuild > 1, "the steps include neighbour rebuilds (%d)", a.nRebuild);
+    /* 100 steps rebuilding nBall every step, then 600 as usual: the state
+       must survive rebuilds on both sides alike */
+    a.rebuild_every_step = b.rebuild_every_step = 1;
+    md_step(&a, 100);
+    md_step(&b, 100);
+    a.rebuild_every_step = b.rebuild_every_step = 0;
+    md_step(&a, 600);
+    md_step(&b, 600);
+    CHECK(a.nRebuild > 100, "the steps include neighbour rebuilds (%d)", a.nRebuild);
     CHECK(tf_models_equal(&a, &b, why, sizeof why), "after 700 more steps each: %s", why);
     /* through a file: temp name, then rename */
     remove("build/tf_ck.mdck");
@@ -648,9 +654,15 @@ static void test_checkpoint_groups(void)
     CHECK(md_del_group(&b, "floor") == MD_ERR_STATE && md_del_element(&b, 1, &b.groups[2].ids[0], NULL) == MD_ERR_STATE,
           "the protected group and its elements cannot be deleted after loading");
     CHECK(md_get_group(&b, "floor") && md_get_group(&b, "floor")->mat == 0, "the group material is there");
-    md_step(&a, 700);
-    md_step(&b, 700);
-    CHECK(a.nRebuild > 1, "the steps include neighbour rebuilds (%d)", a.nRebuild);
+    /* 100 steps rebuilding nBall every step, then 600 as usual: the state
+       must survive rebuilds on both sides alike */
+    a.rebuild_every_step = b.rebuild_every_step = 1;
+    md_step(&a, 100);
+    md_step(&b, 100);
+    a.rebuild_every_step = b.rebuild_every_step = 0;
+    md_step(&a, 600);
+    md_step(&b, 600);
+    CHECK(a.nRebuild > 100, "the steps include neighbour rebuilds (%d)", a.nRebuild);
     CHECK(tf_models_equal(&a, &b, why, sizeof why), "after 700 more steps each: %s", why);
     CHECK(tf_pairs_between(&b, "upper", "lower") == 0, "the force cut holds through the loaded model's rebuilds");
     /* renumbering after loading: the group table and the cut follow in both */
@@ -668,33 +680,25 @@ static void test_checkpoint_groups(void)
    with MODL lists of 11 and 7): they load, with md_model_init's defaults */
 static void test_checkpoint_v1(void)
 {
-    FILE *f = fopen("tests/corpus/seed_v1_2d_cracks.mdck", "rb");
+    FILE *f = fopen("tests/corpus/old_v1_2d_cracks.mdck", "rb");
     unsigned char *buf;
     long n = 0;
-    md_model m, m2;
-    tf_sink s = {NULL, 0, 0};
-    char why[128] = "";
-    TEST("checkpoint: a file of the first layout (no GRPS, short MODL lists) loads with defaults");
-    if (!f) { CHECK(0, "tests/corpus/seed_v1_2d_cracks.mdck missing"); return; }
+    md_model m;
+    unsigned long long d;
+    TEST("checkpoint: a version-1 file (scalar normal force) is refused by name, model untouched");
+    if (!f) { CHECK(0, "tests/corpus/old_v1_2d_cracks.mdck missing"); return; }
     fseek(f, 0, SEEK_END); n = ftell(f); fseek(f, 0, SEEK_SET);
     buf = (unsigned char *)malloc((size_t)(n > 0 ? n : 1));
     if (n > 0 && fread(buf, 1, (size_t)n, f) != (size_t)n) n = 0;
     fclose(f);
-    CHECK(n > 48 && md__unle(buf + 36, 4) == 11 && memcmp(buf + 24, "MODL", 4) == 0, "the file has the 11-integer MODL");
+    CHECK(n > 48 && md__unle(buf + 8, 4) == 1, "the file says version 1");
     md_model_init(&m, NULL);
-    CHECK(md_checkpoint_load_memory(&m, buf, (size_t)n) == MD_OK, "load: %s", m.error);
-    CHECK(m.watchdog == 1 && m.domain_on == 0 && m.needPrime == 0 && m.dtChecked == 0 && m.nGroup == 0 &&
-          m.nForceCut == 0 && m.mNum > 0, "defaults: watchdog %d, domain %d, needPrime %d, groups %d",
-          m.watchdog, m.domain_on, m.needPrime, m.nGroup);
-    /* saved again it is a file of the present layout that loads to the same */
-    CHECK(md_checkpoint_write(&m, tf_sink_write, &s) == MD_OK, "write");
-    md_model_init(&m2, NULL);
-    CHECK(md_checkpoint_load_memory(&m2, s.p, s.n) == MD_OK && tf_models_equal(&m, &m2, why, sizeof why),
-          "resaved in the present layout: %s %s", m2.error, why);
-    md_step(&m, 50); md_step(&m2, 50);
-    CHECK(tf_models_equal(&m, &m2, why, sizeof why), "both step on alike: %s", why);
-    md_model_free(&m); md_model_free(&m2);
-    free(buf); free(s.p);
+    d = tc_digest(&m);
+    CHECK(md_checkpoint_load_memory(&m, buf, (size_t)n) == MD_ERR_FORMAT && strstr(m.error, "version 1"),
+          "refused: %s", m.error);
+    CHECK(tc_digest(&m) == d, "model untouched");
+    md_model_free(&m);
+    free(buf);
 }
 
 /* the chunk at byte offset *pos: tag, length; returns the payload offset */
