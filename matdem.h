@@ -78,6 +78,19 @@
        sphere volume, tension positive.
      - heat of element failure (MatDEM's fifth heat) is reported but is always
        zero: matdem.h has no element failure model yet.
+     - contact laws (section 17): md_set_contact_law picks linear (default),
+       Hertz, or a user callback (MatDEM's FnCommand). Only the normal force
+       changes; bonded tension stays linear for Hertz. Elastic energy uses the
+       law's potential: Hertz (2/5)|Fn||Xn| in compression; a user law the
+       work integral of Fn along Xn (Gauss-Legendre, 4 x 5 points). Breaking
+       heat still uses Fn^2/(2 Kn) (exact for linear and Hertz tension).
+     - clumps (section 18): md_set_clump stores -gap in nClump, bonds the pair
+       and gives it nBondRate = infinity, so Fn >= Fb and the shear cap never
+       break it; only leaving the search range (gap > dSide) does.
+     - big overlaps: the first md_step after md_add_elements checks non-clump
+       pairs; an overlap above overlap_limit (0.25) of the smaller radius makes
+       that call return MD_ERR_STATE naming the pair and the fix (md_set_clump,
+       or step again to balance: it is reported once).
 
    ============================================================================
    CONTENTS (the implementation follows the same order)
@@ -96,6 +109,8 @@
     12. Pictures: views of a model to PPM/PNG
     13. Curves and history
     14. Files: VTK, CSV, checkpoints
+    17. Contact laws: Hertz and user callbacks
+    18. Clumps and dense structures
 */
 #ifndef MATDEM_H
 #define MATDEM_H
@@ -247,6 +262,10 @@ enum { MD_HEAT_VISCOUS, MD_HEAT_TENSILE, MD_HEAT_SHEAR, MD_HEAT_FRICTION,
    work and neighbour search stay right). Layout: structure of arrays. a*
    arrays have aNum entries (the virtual element last), m* arrays mNum, and
    per-slot arrays mNum * nCol entries, row i at [i * nCol, (i + 1) * nCol). */
+/* a user contact law (section 17) */
+typedef struct md_contact_slots md_contact_slots;
+typedef void (*md_contact_fn)(void *user, const md_contact_slots *in, md_real *Fn);
+
 typedef struct md_model {
     /* counts */
     int aNum;            /* all elements, virtual included */
@@ -299,6 +318,12 @@ typedef struct md_model {
     int rebuild_every_step;     /* 1: rebuild nBall every step (testing) */
     int reference_kernel;       /* 1: step with the plain reference kernel
                                    (default 0, or 1 with MATDEM_REFERENCE_KERNEL) */
+    /* contact law and clump checks (sections 17, 18) */
+    int contact_law;            /* MD_LAW_LINEAR (default), _HERTZ, _USER */
+    md_contact_fn contact_fn;   /* the user law (MD_LAW_USER) */
+    void *contact_user;
+    double overlap_limit;       /* overlap / smaller radius flagged (0.25) */
+    int overlapCheck;           /* internal: elements added since the check */
     /* time */
     int64_t step;               /* steps taken */
     double time;                /* simulated time, s */
@@ -666,6 +691,103 @@ MD_API md_result md_checkpoint_save(md_model *m, const char *path);
    before anything is allocated. */
 MD_API md_result md_checkpoint_load(md_model *m, const char *path);
 MD_API md_result md_checkpoint_load_memory(md_model *m, const void *data, size_t size);
+
+/* ==========================================================================
+   17. Contact laws: Hertz and user callbacks (MODEL.md 5, seed 3)
+   ==========================================================================
+   The law replaces only the normal force Fn = Kn Xn of MODEL.md 3 (tension
+   positive, Xn < 0 in compression). It is a compile-time flag of the fast
+   kernel, chosen once per row, so the linear default costs nothing extra.
+     MD_LAW_LINEAR  Fn = Kn Xn                                  (MatDEM default)
+     MD_LAW_HERTZ   compression: Fn = -(4/3) E* sqrt(R*) |Xn|^1.5 with
+                    R* = Ri Rj/(Ri + Rj), Ei = kn_i/(pi Ri), E* = Ei Ej/(Ei + Ej)
+                    (seed 2.5-4); bonded tension stays Kn Xn.
+     MD_LAW_USER    Fn from a callback (MatDEM's d.mo.FnCommand).
+   The callback gets n slots (the kernel calls it with n = 1 from inside the
+   row loop, the energy with a block) and writes Fn[0..n-1]. It is called
+   only for slots that act (in compression or bonded), may run on several
+   threads at once, and must be a pure function of its input. Example, the
+   power law MatDEM ships: Fn = c Kn (Ri + Rj) sign(e) |e|^b, e = Xn/(Ri + Rj)
+   (b = 1, c = 1 is the linear law):
+       static void power(void *u, const md_contact_slots *in, md_real *Fn) {
+           const md_power_law *p = (const md_power_law *)u; int k;
+           for (k = 0; k < in->n; k++) {
+               md_real L = in->Ri[k] + in->Rj[k], e = in->Xn[k] / L;
+               Fn[k] = p->c * in->Kn[k] * L * (e < 0 ? -pow(-e, p->b) : pow(e, p->b));
+           }
+       }
+       md_power_law p = {1.0, 1.5};
+       md_set_contact_law(&m, MD_LAW_USER, power, &p);
+   (md_power_law_fn is that function, ready to use.) The elastic energy of a
+   user law is the work integral of Fn from Xn = 0, evaluated numerically;
+   the law should be elastic (a function of Xn only) for it to mean energy. */
+enum { MD_LAW_LINEAR = 0, MD_LAW_HERTZ = 1, MD_LAW_USER = 2 };
+
+struct md_contact_slots {
+    int n;                    /* slots in this call */
+    const md_real *Xn;        /* normal displacement, m (clump overlap included) */
+    const md_real *Ri, *Rj;   /* radii of the row element and its neighbour, m */
+    const md_real *kni, *knj; /* element normal stiffness aKN, N/m */
+    const md_real *Kn;        /* pair stiffness kni knj / (kni + knj), N/m */
+    const int *bonded;        /* 1: bonded (tension allowed) */
+};
+
+/* law MD_LAW_*; fn and user only for MD_LAW_USER (else NULL) */
+MD_API md_result md_set_contact_law(md_model *m, int law, md_contact_fn fn, void *user);
+
+/* the Hertz normal force of one pair in compression (Xn < 0), N */
+MD_API md_real md_hertz_force(md_real Xn, md_real Ri, md_real Rj, md_real kni, md_real knj);
+
+typedef struct md_power_law { double c, b; } md_power_law;
+MD_API void md_power_law_fn(void *user, const md_contact_slots *in, md_real *Fn);
+
+/* ==========================================================================
+   18. Clumps and dense structures (MODEL.md 6, seed 4)
+   ========================================================================== */
+/* d.setClump. ids == NULL: every group of elements with the same groupId
+   <= -11 becomes one clump; else the n elements of ids form one clump. Each
+   pair of clump elements in each other's search range stores its present
+   gap in nClump (so it starts force free), is bonded and gets nBondRate =
+   infinity: the kernel's Fn >= Fb and shear caps can never break it, only
+   leaving the search range (gap > dSide). Clumps are elastic: they deform
+   with the pair stiffness Kn. */
+MD_API md_result md_set_clump(md_model *m, int n, const int *ids);
+
+/* B.createClump(distribRate): irregular clumps of 2..8 touching elements
+   (gap < dSide) out of the active elements of ids (NULL: all actives). Each
+   clump's elements get one groupId, -11, -12, ... below any id already in
+   use; call md_set_clump(m, 0, NULL) to make them clumps. distribRate in
+   [0, 1]: 0 grows compact clumps (nearest neighbour first), 1 random ones.
+   *n_clumps (may be NULL) gets the number made. */
+MD_API md_result md_create_clump(md_model *m, int n, const int *ids, double distribRate,
+                                 unsigned seed, int *n_clumps);
+
+/* ms.denseModel(Rrate, shape): equal balls of radius ballR at centre spacing
+   Rrate * 2 ballR (Rrate < 1 overlaps; keep it > 0.5) on a cubic lattice.
+     MD_SHAPE_BOX     p = {W, L, H}: a box from (0,0,0); L = 0 or H = 0 gives
+                      a plate one layer thick (W x H in X-Z, or W x L in X-Y)
+     MD_SHAPE_SPHERE  p = {radius}: a ball centred at the origin
+     MD_SHAPE_NET     p = {width, height, cell width, cell height} (makeNet):
+                      lines of balls along X and Y in the plane z = 0 from
+                      (0,0), crossing every cell width / height
+   out gets owned arrays (groupId 0): free them with md_dense_free. */
+enum { MD_SHAPE_BOX = 0, MD_SHAPE_SPHERE = 1, MD_SHAPE_NET = 2 };
+MD_API md_result md_dense_model(double Rrate, double ballR, int shape, const double *p, md_obj *out);
+MD_API md_result md_make_net(double Rrate, double width, double height, double cellW,
+                             double cellH, double ballR, md_obj *out);
+MD_API void md_dense_free(md_obj *o);
+/* keep the balls inside (keep_inside = 1) or outside (0) a sphere, in place */
+MD_API void md_obj_cut_sphere(md_obj *o, double cx, double cy, double cz, double r, int keep_inside);
+/* move, then turn about axis 'x' 'y' or 'z' through the origin by deg */
+MD_API void md_obj_move(md_obj *o, double dx, double dy, double dz);
+MD_API void md_obj_rotate(md_obj *o, char axis, double deg);
+
+/* MatDEM FAQ 4: structures added with big overlaps explode. Finds the pair
+   (not a clump pair) with the largest overlap / smaller radius; MD_ERR_STATE
+   with a message naming it and the fix when that exceeds limit. i, j, ratio
+   may be NULL. md_step runs this once after elements were added, with
+   m->overlap_limit (0.25; set it to INFINITY to switch the check off). */
+MD_API md_result md_check_overlaps(md_model *m, double limit, int *i, int *j, double *ratio);
 
 #endif /* MATDEM_H */
 
@@ -1038,6 +1160,7 @@ MD_API md_result md_model_init(md_model *m, const md_model_desc *desc)
 #ifdef MATDEM_REFERENCE_KERNEL
     m->reference_kernel = 1;
 #endif
+    m->overlap_limit = 0.25;
     m->nCol = 1;
     m->aNum = 1; /* the virtual element */
     n = md__a_fields(m, f);
@@ -1356,6 +1479,7 @@ MD_API md_result md_add_elements(md_model *m, const md_obj *obj, int mat_id,
     md__set_dside(m);
     m->needRebuild = 1;
     m->needPrime = 1;
+    if (n > 0) m->overlapCheck = 1; /* md_step checks big overlaps once (section 18) */
     if (first_id) *first_id = first;
     return MD_OK;
 }
@@ -1963,6 +2087,10 @@ typedef struct md__row_acc {
 /* One slot, the plain way: the law of MODEL.md 3 written out with branches.
    This is the reference kernel, and the fast kernel's path for slots whose
    bond breaks. Adds the slot's force and energies to *acc. */
+/* the normal force of the model's law (section 17) */
+MD__INLINE md_real md__normal_force(const int LAW, const md_contact_fn fn, void *user, md_real Kn,
+                                    md_real Xn, md_real Ri, md_real Rj, md_real kni, md_real knj, int bonded);
+
 MD__INLINE void md__slot_ref(md_model *m, int i, size_t a, md__row_acc *acc,
                              const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
 {
@@ -1978,7 +2106,8 @@ MD__INLINE void md__slot_ref(md_model *m, int i, size_t a, md__row_acc *acc,
     const md_real w = j < mNum ? (md_real)0.5 : (md_real)1;
     const int comp = Xn < -MD__COMPRESSION_EPS;
     int bonded = BOND ? m->bFilter[a] : 0;
-    md_real Fn = (comp || bonded) ? Kn * Xn : 0;
+    md_real Fn = (comp || bonded) ? md__normal_force(m->contact_law, m->contact_fn, m->contact_user, Kn, Xn,
+                                                     m->aR[i], m->aR[j], kni, knj, bonded) : 0;
     md_real tx = 0, ty = 0, tz = 0, ox = 0, oy = 0, oz = 0, ux = 0, uy = 0, uz = 0, Ks = 0;
     md_real wx, wy, wz; /* the force a mover works against: before any break */
     if (SHEAR) {
@@ -2069,6 +2198,8 @@ MD__INLINE void md__row_ref(md_model *m, int i, md__row_acc *acc,
 typedef struct md__row_self {
     md_real x, y, z, r, kn, ks, mu, bf, fs0, dx, dy, dz, mx, my, mz, dSide;
     int mNum;
+    md_contact_fn fn;           /* the user law, and its data */
+    void *user;
 } md__row_self;
 
 /* Phase A. Every array is a parameter with restrict, which is what lets the
@@ -2087,7 +2218,7 @@ MD__INLINE void md__phase_a(const int W, const md__row_self self, const int *MD_
                             md_real *MD_RESTRICT nFn, md_real *MD_RESTRICT FsX,
                             md_real *MD_RESTRICT FsY, md_real *MD_RESTRICT FsZ,
                             md_real *MD_RESTRICT out,
-                            const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
+                            const int BOND, const int SHEAR, const int CLUMP, const int MOVED, const int LAW)
 {
     md_real *MD_RESTRICT bx = out, *MD_RESTRICT by = out + W, *MD_RESTRICT bz = out + 2 * W;
     md_real *MD_RESTRICT bh = out + 3 * W, *MD_RESTRICT bw = out + 4 * W, *MD_RESTRICT bk = out + 5 * W;
@@ -2108,7 +2239,7 @@ MD__INLINE void md__phase_a(const int W, const md__row_self self, const int *MD_
         const int comp = Xn < -MD__COMPRESSION_EPS;
         const int bonded = BOND ? bF[s] != 0 : 0;
         const int act = comp | bonded;
-        const md_real Fn = act ? Kn * Xn : 0;
+        const md_real Fn = act ? md__normal_force(LAW, self.fn, self.user, Kn, Xn, ri, aR[j], kni, knj, bonded) : 0;
         md_real tx = 0, ty = 0, tz = 0, heat = 0;
         int brk = 0;
         if (SHEAR) {
@@ -2186,11 +2317,18 @@ MD__INLINE void md__row_fast(md_model *m, int i, md__row_acc *acc, md_real *MD_R
     self.dx = m->aDX[i]; self.dy = m->aDY[i]; self.dz = m->aDZ[i];
     self.mx = m->aMX[i]; self.my = m->aMY[i]; self.mz = m->aMZ[i];
     self.dSide = (md_real)m->dSide; self.mNum = m->mNum;
-    md__phase_a(W, self, m->nBall + base, m->aX, m->aY, m->aZ, m->aR, m->aKN, m->aKS, m->aMUp,
-                m->aBF, m->aFS0, m->aDX, m->aDY, m->aDZ, m->aMX, m->aMY, m->aMZ,
-                BOND ? bF : NULL, BOND ? m->nBondRate + base : NULL, CLUMP ? m->nClump + base : NULL,
-                m->nFn + base, SHEAR ? m->nFsX + base : NULL, SHEAR ? m->nFsY + base : NULL,
-                SHEAR ? m->nFsZ + base : NULL, buf, BOND, SHEAR, CLUMP, MOVED);
+    self.fn = m->contact_fn; self.user = m->contact_user;
+    /* the law is a compile-time flag of phase A, chosen here outside the slot loop */
+#define MD__PHASE_A(LAW)                                                                            \
+    md__phase_a(W, self, m->nBall + base, m->aX, m->aY, m->aZ, m->aR, m->aKN, m->aKS, m->aMUp,       \
+                m->aBF, m->aFS0, m->aDX, m->aDY, m->aDZ, m->aMX, m->aMY, m->aMZ,                     \
+                BOND ? bF : NULL, BOND ? m->nBondRate + base : NULL, CLUMP ? m->nClump + base : NULL, \
+                m->nFn + base, SHEAR ? m->nFsX + base : NULL, SHEAR ? m->nFsY + base : NULL,         \
+                SHEAR ? m->nFsZ + base : NULL, buf, BOND, SHEAR, CLUMP, MOVED, LAW)
+    if (m->contact_law == MD_LAW_HERTZ) MD__PHASE_A(MD_LAW_HERTZ);
+    else if (m->contact_law == MD_LAW_USER) MD__PHASE_A(MD_LAW_USER);
+    else MD__PHASE_A(MD_LAW_LINEAR);
+#undef MD__PHASE_A
     /* phase B: sums in slot order, filters, breaking slots */
     memset(acc, 0, sizeof *acc);
     for (s = 0; s < W; s++) {
@@ -2408,6 +2546,7 @@ static int md__prime(md_model *m)
     return events;
 }
 
+static md_result md__overlap_hook(md_model *m);
 MD_API md_result md_step(md_model *m, int64_t n)
 {
     int64_t k;
@@ -2421,6 +2560,7 @@ MD_API md_result md_step(md_model *m, int64_t n)
         return md__fail(m, MD_ERR_STATE, "md_step: search margin dSide = %g must be > 0", m->dSide);
     if ((r = md__ensure_rows(m)) != MD_OK || (r = md__ensure_scratch(m)) != MD_OK)
         return md__fail(m, r, "md_step: out of memory building nBall");
+    if (m->overlapCheck && n > 0 && (r = md__overlap_hook(m)) != MD_OK) return r;
     for (i = 0; i < m->mNum && !damp; i++) damp = m->mVis[i] != 0;
     if (m->needPrime && n > 0 && md__prime(m) > 0 && md__log_cracks(m) != MD_OK)
         return md__fail(m, MD_ERR_NOMEM, "md_step: out of memory for the crack log");
@@ -2505,6 +2645,7 @@ MD_API md_result md_balance_standard(md_model *m, double x)
 /* elastic energy of slot s of row i, weighted 1/2 for pairs of actives: the
    normal spring from the present geometry (so it is right before the first
    step too), the shear spring from its history */
+static double md__law_energy(const md_model *m, int i, int j, double Kn, double Xn, int bonded);
 static double md__slot_elastic(const md_model *m, int i, size_t s)
 {
     int j = m->nBall[s];
@@ -2513,7 +2654,7 @@ static double md__slot_elastic(const md_model *m, int i, size_t s)
     double Kn = kns > 0 ? kn / kns : 0, Ks = kss > 0 ? ks / kss : 0, e = 0, xn;
     if (j == m->aNum - 1) return 0;
     xn = md__slot_gap(m, i, s);
-    if ((xn < -MD__COMPRESSION_EPS || (m->bFilter && m->bFilter[s])) && Kn > 0) e += 0.5 * Kn * xn * xn;
+    if (xn < -MD__COMPRESSION_EPS || (m->bFilter && m->bFilter[s])) e += md__law_energy(m, i, j, Kn, xn, m->bFilter && m->bFilter[s]);
     if (m->nFsX && Ks > 0) {
         double x = m->nFsX[s], y = m->nFsY[s], z = m->nFsZ[s];
         e += 0.5 * (x * x + y * y + z * z) / Ks;
@@ -4608,6 +4749,361 @@ MD_API md_result md_checkpoint_load(md_model *m, const char *path)
     r = md__ck_load(m, &L, "md_checkpoint_load");
     fclose(L.r.fp);
     return r;
+}
+
+/* ==========================================================================
+   17. Contact laws: Hertz and user callbacks
+   ========================================================================== */
+MD_API md_real md_hertz_force(md_real Xn, md_real Ri, md_real Rj, md_real kni, md_real knj)
+{
+    const md_real Ei = kni / ((md_real)MD__PI * Ri), Ej = knj / ((md_real)MD__PI * Rj);
+    const md_real Es = Ei + Ej > 0 ? Ei * Ej / (Ei + Ej) : 0;
+    const md_real Rs = Ri * Rj / (Ri + Rj), a = Xn < 0 ? -Xn : 0;
+    return -(md_real)(4.0 / 3.0) * Es * sqrt(Rs) * a * sqrt(a);
+}
+
+/* the one place the law is applied (both kernels call it for acting slots);
+   LAW is a constant at every fast-kernel call, so the linear case is the
+   plain Kn * Xn of before */
+MD__INLINE md_real md__normal_force(const int LAW, const md_contact_fn fn, void *user, md_real Kn,
+                                    md_real Xn, md_real Ri, md_real Rj, md_real kni, md_real knj, int bonded)
+{
+    if (LAW == MD_LAW_HERTZ) return Xn < 0 ? md_hertz_force(Xn, Ri, Rj, kni, knj) : Kn * Xn;
+    if (LAW == MD_LAW_USER) {
+        md_contact_slots in;
+        md_real Fn = 0;
+        in.n = 1; in.Xn = &Xn; in.Ri = &Ri; in.Rj = &Rj; in.kni = &kni; in.knj = &knj;
+        in.Kn = &Kn; in.bonded = &bonded;
+        fn(user, &in, &Fn);
+        return Fn;
+    }
+    return Kn * Xn;
+}
+
+MD_API md_result md_set_contact_law(md_model *m, int law, md_contact_fn fn, void *user)
+{
+    if (!m) return MD_ERR_ARG;
+    if (law != MD_LAW_LINEAR && law != MD_LAW_HERTZ && law != MD_LAW_USER)
+        return md__fail(m, MD_ERR_ARG, "md_set_contact_law: law %d is not MD_LAW_LINEAR, _HERTZ or _USER", law);
+    if ((law == MD_LAW_USER) != (fn != NULL))
+        return md__fail(m, MD_ERR_ARG, "md_set_contact_law: a callback goes with MD_LAW_USER, and only with it");
+    m->contact_law = law;
+    m->contact_fn = fn;
+    m->contact_user = user;
+    m->needPrime = 1; /* accelerations of the new law */
+    return MD_OK;
+}
+
+MD_API void md_power_law_fn(void *user, const md_contact_slots *in, md_real *Fn)
+{
+    const md_power_law *p = (const md_power_law *)user;
+    int k;
+    for (k = 0; k < in->n; k++) {
+        const md_real L = in->Ri[k] + in->Rj[k], e = in->Xn[k] / L;
+        Fn[k] = (md_real)p->c * in->Kn[k] * L * (e < 0 ? -pow(-e, p->b) : pow(e, p->b));
+    }
+}
+
+/* elastic energy of the normal spring at Xn (acting slot): the law's
+   potential U = integral of Fn from 0 to Xn */
+static double md__law_energy(const md_model *m, int i, int j, double Kn, double Xn, int bonded)
+{
+    if (m->contact_law == MD_LAW_HERTZ && Xn < 0) /* (2/5) |Fn| |Xn| */
+        return 0.4 * fabs((double)md_hertz_force((md_real)Xn, m->aR[i], m->aR[j], m->aKN[i], m->aKN[j])) * -Xn;
+    if (m->contact_law == MD_LAW_USER && m->contact_fn) {
+        /* 4 panels of 5-point Gauss-Legendre, one block call */
+        static const double gx[5] = {-0.9061798459386640, -0.5384693101056831, 0.0,
+                                     0.5384693101056831, 0.9061798459386640};
+        static const double gw[5] = {0.2369268850561891, 0.4786286704993665, 0.5688888888888889,
+                                     0.4786286704993665, 0.2369268850561891};
+        md_real X[20], Ri[20], Rj[20], ki[20], kj[20], K[20], F[20];
+        int b[20], k, q;
+        md_contact_slots in;
+        double e = 0, h = Xn / 4;
+        for (k = 0; k < 20; k++) {
+            X[k] = (md_real)(h * (k / 5) + 0.5 * h * (1 + gx[k % 5]));
+            Ri[k] = m->aR[i]; Rj[k] = m->aR[j]; ki[k] = m->aKN[i]; kj[k] = m->aKN[j];
+            K[k] = (md_real)Kn; b[k] = bonded; F[k] = 0;
+        }
+        in.n = 20; in.Xn = X; in.Ri = Ri; in.Rj = Rj; in.kni = ki; in.knj = kj; in.Kn = K; in.bonded = b;
+        m->contact_fn(m->contact_user, &in, F);
+        for (q = 0; q < 4; q++)
+            for (k = 0; k < 5; k++) e += 0.5 * h * gw[k] * F[q * 5 + k];
+        return e;
+    }
+    return 0.5 * Kn * Xn * Xn;
+}
+
+/* ==========================================================================
+   18. Clumps and dense structures
+   ========================================================================== */
+static md_result md__ensure_clump(md_model *m)
+{
+    if (m->nClump) return MD_OK;
+    m->nClump = (md_real *)md__calloc((size_t)m->capM * m->nCol, sizeof(md_real));
+    return m->nClump ? MD_OK : MD_ERR_NOMEM;
+}
+
+MD_API md_result md_set_clump(md_model *m, int n, const int *ids)
+{
+    unsigned char *in = NULL;
+    md_result r;
+    int i, s, W;
+    if (!m) return MD_ERR_ARG;
+    if (ids && (r = md__check_set(m, n, ids, "md_set_clump")) != MD_OK) return r;
+    if ((r = md__ensure_rows(m)) != MD_OK || (r = md__ensure_bonds(m)) != MD_OK ||
+        (r = md__ensure_clump(m)) != MD_OK)
+        return md__fail(m, r, "md_set_clump: out of memory");
+    if (ids && !(in = md__mask(m, n, ids))) return md__fail(m, MD_ERR_NOMEM, "md_set_clump: out of memory");
+    W = m->nCol;
+    for (i = 0; i < m->mNum; i++)
+        for (s = 0; s < W; s++) {
+            const size_t a = (size_t)i * W + s;
+            const int j = m->nBall[a];
+            md_real gap;
+            if (j == m->aNum - 1) continue;
+            if (in ? !(in[i] && in[j]) : !(m->groupId[i] <= -11 && m->groupId[i] == m->groupId[j])) continue;
+            gap = md__slot_gap(m, i, a) - m->nClump[a]; /* the bare gap */
+            /* nClump != 0 marks the clump: a touching pair gets a tiny offset */
+            m->nClump[a] = gap != 0 ? -gap : (md_real)1e-15 * (m->aR[i] + m->aR[j]);
+            m->bFilter[a] = 1;
+            m->nBondRate[a] = (md_real)INFINITY; /* Fb, Fs0 caps infinite: never breaks by force */
+            m->nFn[a] = 0;
+            if (m->nFsX) m->nFsX[a] = m->nFsY[a] = m->nFsZ[a] = 0;
+        }
+    MD_FREE(in);
+    m->needPrime = 1;
+    return MD_OK;
+}
+
+/* a small deterministic generator (LCG, top bits) */
+static unsigned md__rand(unsigned *state)
+{
+    *state = *state * 1664525u + 1013904223u;
+    return *state >> 8;
+}
+
+MD_API md_result md_create_clump(md_model *m, int n, const int *ids, double distribRate,
+                                 unsigned seed, int *n_clumps)
+{
+    int *order = NULL, *mem = NULL, e, k, count = 0, next = -11, N;
+    unsigned char *in = NULL, *used = NULL;
+    unsigned st = seed * 2654435761u + 12345u;
+    md_result r;
+    if (!m) return MD_ERR_ARG;
+    if (ids && (r = md__check_set(m, n, ids, "md_create_clump")) != MD_OK) return r;
+    if (!(distribRate >= 0 && distribRate <= 1))
+        return md__fail(m, MD_ERR_ARG, "md_create_clump: distribRate %g must be in [0, 1]", distribRate);
+    if ((r = md__ensure_rows(m)) != MD_OK) return md__fail(m, r, "md_create_clump: out of memory");
+    N = m->mNum;
+    for (e = 0; e < m->aNum - 1; e++) if (m->groupId[e] <= next) next = m->groupId[e] - 1;
+    in = md__mask(m, n, ids);
+    used = (unsigned char *)md__calloc((size_t)m->aNum, 1);
+    order = (int *)md__alloc((size_t)N + 1, sizeof(int));
+    mem = (int *)md__alloc(8, sizeof(int));
+    if (!in || !used || !order || !mem) {
+        MD_FREE(in); MD_FREE(used); MD_FREE(order); MD_FREE(mem);
+        return md__fail(m, MD_ERR_NOMEM, "md_create_clump: out of memory");
+    }
+    for (e = 0; e < N; e++) order[e] = e;
+    for (e = N - 1; e > 0; e--) { int q = (int)(md__rand(&st) % (unsigned)(e + 1)), t = order[e]; order[e] = order[q]; order[q] = t; }
+    for (k = 0; k < N; k++) {
+        const int seedEl = order[k], target = 2 + (int)(md__rand(&st) % 7u);
+        int size = 1, q;
+        if (!in[seedEl] || used[seedEl]) continue;
+        mem[0] = seedEl; used[seedEl] = 1;
+        while (size < target) { /* grow: a touching, free active neighbour of any member */
+            int best = -1, nc = 0, s;
+            double bestD = 0;
+            const int pickRandom = (md__rand(&st) & 0xffff) < (unsigned)(distribRate * 65536.0);
+            for (q = 0; q < size; q++)
+                for (s = 0; s < m->nCol; s++) {
+                    const size_t a = (size_t)mem[q] * m->nCol + s;
+                    const int j = m->nBall[a];
+                    double dx, dy, dz, d;
+                    if (j >= N || used[j] || !in[j] || md__slot_gap(m, mem[q], a) >= m->dSide) continue;
+                    nc++;
+                    if (pickRandom) { if (md__rand(&st) % (unsigned)nc == 0) best = j; continue; }
+                    dx = m->aX[j] - m->aX[seedEl]; dy = m->aY[j] - m->aY[seedEl]; dz = m->aZ[j] - m->aZ[seedEl];
+                    d = dx * dx + dy * dy + dz * dz;
+                    if (best < 0 || d < bestD) { best = j; bestD = d; }
+                }
+            if (best < 0) break;
+            used[best] = 1;
+            mem[size++] = best;
+        }
+        if (size < 2) { used[seedEl] = 0; continue; } /* stays a single ball */
+        for (q = 0; q < size; q++) m->groupId[mem[q]] = next;
+        next--;
+        count++;
+    }
+    MD_FREE(in); MD_FREE(used); MD_FREE(order); MD_FREE(mem);
+    if (n_clumps) *n_clumps = count;
+    return MD_OK;
+}
+
+/* append one ball to an owned md_obj (capacity doubles) */
+static int md__obj_push(md_obj *o, int *cap, double x, double y, double z, double r)
+{
+    if (o->n == *cap) {
+        int c = *cap ? 2 * *cap : 256;
+        md_real *p[4];
+        int *g = (int *)MD_REALLOC(o->groupId, (size_t)c * sizeof(int)), k;
+        if (g) o->groupId = g;
+        p[0] = (md_real *)MD_REALLOC(o->x, (size_t)c * sizeof(md_real)); if (p[0]) o->x = p[0];
+        p[1] = (md_real *)MD_REALLOC(o->y, (size_t)c * sizeof(md_real)); if (p[1]) o->y = p[1];
+        p[2] = (md_real *)MD_REALLOC(o->z, (size_t)c * sizeof(md_real)); if (p[2]) o->z = p[2];
+        p[3] = (md_real *)MD_REALLOC(o->r, (size_t)c * sizeof(md_real)); if (p[3]) o->r = p[3];
+        for (k = 0; k < 4; k++) if (!p[k]) return 0;
+        if (!g) return 0;
+        *cap = c;
+    }
+    o->x[o->n] = (md_real)x; o->y[o->n] = (md_real)y; o->z[o->n] = (md_real)z; o->r[o->n] = (md_real)r;
+    o->groupId[o->n] = 0;
+    o->n++;
+    return 1;
+}
+
+MD_API void md_dense_free(md_obj *o)
+{
+    if (!o) return;
+    MD_FREE(o->x); MD_FREE(o->y); MD_FREE(o->z); MD_FREE(o->r); MD_FREE(o->groupId);
+    memset(o, 0, sizeof *o);
+}
+
+MD_API md_result md_dense_model(double Rrate, double ballR, int shape, const double *p, md_obj *out)
+{
+    md_obj o;
+    int cap = 0, ok = 1, a, b, c, na[3];
+    double s = 2 * Rrate * ballR;
+    if (!out) return MD_ERR_ARG;
+    memset(out, 0, sizeof *out);
+    if (!p || !(Rrate > 0) || !(ballR > 0) || !isfinite(s)) return MD_ERR_ARG;
+    memset(&o, 0, sizeof o);
+    if (shape == MD_SHAPE_BOX || shape == MD_SHAPE_SPHERE) {
+        double lo[3], sz[3];
+        int k;
+        for (k = 0; k < 3; k++) {
+            sz[k] = shape == MD_SHAPE_BOX ? p[k] : 2 * p[0];
+            lo[k] = shape == MD_SHAPE_BOX ? 0 : -p[0];
+            if (!(sz[k] >= 0) || !isfinite(sz[k]) || sz[k] / s > 1e4) return MD_ERR_ARG;
+            na[k] = (int)floor(sz[k] / s + 1e-9) + 1;
+        }
+        if (shape == MD_SHAPE_SPHERE) /* centre the lattice on the origin */
+            for (k = 0; k < 3; k++) lo[k] = -0.5 * (na[k] - 1) * s;
+        for (c = 0; c < na[2] && ok; c++)
+            for (b = 0; b < na[1] && ok; b++)
+                for (a = 0; a < na[0] && ok; a++) {
+                    double x = lo[0] + a * s, y = lo[1] + b * s, z = lo[2] + c * s;
+                    if (shape == MD_SHAPE_SPHERE && x * x + y * y + z * z > p[0] * p[0] * (1 + 1e-12)) continue;
+                    ok = md__obj_push(&o, &cap, x, y, z, ballR);
+                }
+    } else if (shape == MD_SHAPE_NET) {
+        double W = p[0], H = p[1], cw = p[2], ch = p[3];
+        int nx, ny, lines;
+        if (!(W > 0) || !(H > 0) || !(cw > 0) || !(ch > 0) || W / s > 1e5 || H / s > 1e5 || W / cw > 1e4 || H / ch > 1e4)
+            return MD_ERR_ARG;
+        nx = (int)floor(W / s + 1e-9) + 1; ny = (int)floor(H / s + 1e-9) + 1;
+        lines = (int)floor(H / ch + 1e-9);
+        for (b = 0; b <= lines && ok; b++) /* lines along X at y = b ch */
+            for (a = 0; a < nx && ok; a++) ok = md__obj_push(&o, &cap, a * s, b * ch, 0, ballR);
+        lines = (int)floor(W / cw + 1e-9);
+        for (a = 0; a <= lines && ok; a++) /* lines along Y, skipping the crossings */
+            for (b = 0; b < ny && ok; b++) {
+                double y = b * s, f = y / ch - floor(y / ch + 0.5);
+                if (fabs(f) * ch < 0.5 * s) continue;
+                ok = md__obj_push(&o, &cap, a * cw, y, 0, ballR);
+            }
+    } else
+        return MD_ERR_ARG;
+    if (!ok) { md_dense_free(&o); return MD_ERR_NOMEM; }
+    *out = o;
+    return MD_OK;
+}
+
+MD_API md_result md_make_net(double Rrate, double width, double height, double cellW,
+                             double cellH, double ballR, md_obj *out)
+{
+    double p[4];
+    p[0] = width; p[1] = height; p[2] = cellW; p[3] = cellH;
+    return md_dense_model(Rrate, ballR, MD_SHAPE_NET, p, out);
+}
+
+MD_API void md_obj_cut_sphere(md_obj *o, double cx, double cy, double cz, double r, int keep_inside)
+{
+    int e, k = 0;
+    if (!o) return;
+    for (e = 0; e < o->n; e++) {
+        double dx = o->x[e] - cx, dy = o->y[e] - cy, dz = o->z[e] - cz;
+        int inside = dx * dx + dy * dy + dz * dz <= r * r;
+        if (inside != (keep_inside != 0)) continue;
+        o->x[k] = o->x[e]; o->y[k] = o->y[e]; o->z[k] = o->z[e]; o->r[k] = o->r[e];
+        if (o->groupId) o->groupId[k] = o->groupId[e];
+        k++;
+    }
+    o->n = k;
+}
+
+MD_API void md_obj_move(md_obj *o, double dx, double dy, double dz)
+{
+    int e;
+    if (!o) return;
+    for (e = 0; e < o->n; e++) { o->x[e] += (md_real)dx; o->y[e] += (md_real)dy; o->z[e] += (md_real)dz; }
+}
+
+MD_API void md_obj_rotate(md_obj *o, char axis, double deg)
+{
+    const double c = cos(deg * MD__PI / 180), s = sin(deg * MD__PI / 180);
+    int e;
+    if (!o) return;
+    for (e = 0; e < o->n; e++) {
+        double x = o->x[e], y = o->y[e], z = o->z[e];
+        if (axis == 'x') { o->y[e] = (md_real)(c * y - s * z); o->z[e] = (md_real)(s * y + c * z); }
+        else if (axis == 'y') { o->z[e] = (md_real)(c * z - s * x); o->x[e] = (md_real)(s * z + c * x); }
+        else if (axis == 'z') { o->x[e] = (md_real)(c * x - s * y); o->y[e] = (md_real)(s * x + c * y); }
+    }
+}
+
+MD_API md_result md_check_overlaps(md_model *m, double limit, int *pi, int *pj, double *pratio)
+{
+    int i, s, bi = -1, bj = -1;
+    double worst = 0;
+    md_result r;
+    if (pi) *pi = -1;
+    if (pj) *pj = -1;
+    if (pratio) *pratio = 0;
+    if (!m) return MD_ERR_ARG;
+    if (!(limit >= 0)) return md__fail(m, MD_ERR_ARG, "md_check_overlaps: limit %g must be >= 0", limit);
+    if ((r = md__ensure_rows(m)) != MD_OK) return md__fail(m, r, "md_check_overlaps: out of memory");
+    for (i = 0; i < m->mNum; i++) /* row order, first of equals: the same pair on any thread count */
+        for (s = 0; s < m->nCol; s++) {
+            const size_t a = (size_t)i * m->nCol + s;
+            const int j = m->nBall[a];
+            double ov;
+            if (j == m->aNum - 1 || (m->nClump && m->nClump[a] != 0)) continue;
+            ov = -md__slot_gap(m, i, a) / md__minr(m->aR[i], m->aR[j]);
+            if (ov > worst) { worst = ov; bi = i; bj = j; }
+        }
+    if (pi) *pi = bi;
+    if (pj) *pj = bj;
+    if (pratio) *pratio = worst;
+    if (worst > limit)
+        return md__fail(m, MD_ERR_STATE, "elements %d and %d overlap by %.3g of the smaller radius (limit %g): "
+                        "a structure added with big overlaps explodes; call md_set_clump on it, or balance it "
+                        "on purpose", bi, bj, worst, limit);
+    return MD_OK;
+}
+
+/* md_step's once-after-adding check (MatDEM FAQ 4) */
+static md_result md__overlap_hook(md_model *m)
+{
+    char msg[sizeof m->error];
+    md_result r;
+    m->overlapCheck = 0; /* reported once: a second md_step balances as asked */
+    r = md_check_overlaps(m, m->overlap_limit, NULL, NULL, NULL);
+    if (r != MD_ERR_STATE) return r;
+    memcpy(msg, m->error, sizeof msg);
+    return md__fail(m, MD_ERR_STATE, "md_step: %s (md_step again runs anyway)", msg);
 }
 
 #ifdef MD__GCC_OPTIONS_PUSHED
