@@ -31,12 +31,14 @@ static const char *g_test = "";
 
 #include "t_core.c"
 #include "t_files.c"
+#include "t_contacts.c"
 
 int main(void)
 {
     printf("matdem.h %s tests\n", MATDEM_VERSION_STRING);
     run_core_tests();
     run_files_tests();
+    run_contacts_tests();
     printf("%d passed, %d failed\n", g_pass, g_fail);
     return g_fail ? 1 : 0;
 }
