@@ -749,12 +749,13 @@ MD_API void md_power_law_fn(void *user, const md_contact_slots *in, md_real *Fn)
    pair of clump elements in each other's search range stores its present
    gap in nClump (so it starts force free), is bonded and gets nBondRate =
    infinity: the kernel's Fn >= Fb and shear caps can never break it, only
-   leaving the search range (gap > dSide). Clumps are elastic: they deform
-   with the pair stiffness Kn. */
+   leaving the search range (gap > dSide). Pairs already apart by more than
+   dSide / 2 are not linked (they would let go after a small stretch).
+   Clumps are elastic: they deform with the pair stiffness Kn. */
 MD_API md_result md_set_clump(md_model *m, int n, const int *ids);
 
 /* B.createClump(distribRate): irregular clumps of 2..8 touching elements
-   (gap < dSide) out of the active elements of ids (NULL: all actives). Each
+   (gap <= dSide / 2) out of the active elements of ids (NULL: all actives). Each
    clump's elements get one groupId, -11, -12, ... below any id already in
    use; call md_set_clump(m, 0, NULL) to make them clumps. distribRate in
    [0, 1]: 0 grows compact clumps (nearest neighbour first), 1 random ones.
@@ -4864,6 +4865,7 @@ MD_API md_result md_set_clump(md_model *m, int n, const int *ids)
             if (j == m->aNum - 1) continue;
             if (in ? !(in[i] && in[j]) : !(m->groupId[i] <= -11 && m->groupId[i] == m->groupId[j])) continue;
             gap = md__slot_gap(m, i, a) - m->nClump[a]; /* the bare gap */
+            if (gap > 0.5 * m->dSide) continue; /* would let go after a stretch < dSide / 2 */
             /* nClump != 0 marks the clump: a touching pair gets a tiny offset */
             m->nClump[a] = gap != 0 ? -gap : (md_real)1e-15 * (m->aR[i] + m->aR[j]);
             m->bFilter[a] = 1;
@@ -4921,7 +4923,7 @@ MD_API md_result md_create_clump(md_model *m, int n, const int *ids, double dist
                     const size_t a = (size_t)mem[q] * m->nCol + s;
                     const int j = m->nBall[a];
                     double dx, dy, dz, d;
-                    if (j >= N || used[j] || !in[j] || md__slot_gap(m, mem[q], a) >= m->dSide) continue;
+                    if (j >= N || used[j] || !in[j] || md__slot_gap(m, mem[q], a) > 0.5 * m->dSide) continue;
                     nc++;
                     if (pickRandom) { if (md__rand(&st) % (unsigned)nc == 0) best = j; continue; }
                     dx = m->aX[j] - m->aX[seedEl]; dy = m->aY[j] - m->aY[seedEl]; dz = m->aZ[j] - m->aZ[seedEl];

@@ -7,7 +7,10 @@
              centre z = -0.01), so every bottom sphere touches the plane
              z = -0.005 as in the peers' wall/gran zplane.
    Usage: bench [--scene block] [--nx 20] [--threads 1] [--steps 1000]
-                [--repeat 3] [--csv]
+                [--repeat 3] [--csv] [--law linear|hertz|user]
+   --law picks the normal contact law: the built-in linear one (default),
+   Hertz, or the linear law written as a user callback (the cost of the
+   callback interface itself).
    The figure is the median over --repeat runs of the stepping loop only
    (setup excluded). Peak memory is the process's peak resident set. */
 #define MATDEM_IMPLEMENTATION
@@ -81,6 +84,14 @@ static int build_block(md_model *m, int NX)
     return md_set_nearby_ball(m) != MD_OK;
 }
 
+/* the linear law as a user callback (--law user) */
+static void linear_fn(void *user, const md_contact_slots *in, md_real *Fn)
+{
+    int k;
+    (void)user;
+    for (k = 0; k < in->n; k++) Fn[k] = in->Kn[k] * in->Xn[k];
+}
+
 static int cmp_double(const void *a, const void *b)
 {
     double x = *(const double *)a, y = *(const double *)b;
@@ -89,7 +100,7 @@ static int cmp_double(const void *a, const void *b)
 
 int main(int argc, char **argv)
 {
-    const char *scene = "block";
+    const char *scene = "block", *law = "linear";
     int nx = 20, threads = 1, repeat = 3, csv = 0, a, r;
     long steps = 1000;
     double sec[32];
@@ -100,22 +111,29 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[a], "--steps") && a + 1 < argc) steps = atol(argv[++a]);
         else if (!strcmp(argv[a], "--repeat") && a + 1 < argc) repeat = atoi(argv[++a]);
         else if (!strcmp(argv[a], "--csv")) csv = 1;
+        else if (!strcmp(argv[a], "--law") && a + 1 < argc) law = argv[++a];
         else { fprintf(stderr, "usage: bench [--scene block] [--nx N] [--threads T] [--steps S] [--repeat K] [--csv]\n"); return 2; }
     }
     if (repeat < 1) repeat = 1;
     if (repeat > 32) repeat = 32;
+    if (strcmp(law, "linear") && strcmp(law, "hertz") && strcmp(law, "user")) {
+        fprintf(stderr, "bench: unknown law '%s' (linear, hertz, user)\n", law);
+        return 2;
+    }
     if (strcmp(scene, "block")) { fprintf(stderr, "bench: unknown scene '%s'\n", scene); return 2; }
 #ifdef _OPENMP
     omp_set_num_threads(threads);
 #else
     threads = 1;
 #endif
-    if (csv) printf("scene,elements,threads,steps,seconds,element_steps_per_s,peak_rss_bytes\n");
+    if (csv) printf("scene,elements,threads,steps,seconds,element_steps_per_s,peak_rss_bytes,law\n");
     {
         md_model m;
         double t, med;
         for (r = 0; r < repeat; r++) {
             if (build_block(&m, nx)) { fprintf(stderr, "bench: could not build the scene: %s\n", m.error); return 1; }
+            if (!strcmp(law, "hertz")) md_set_contact_law(&m, MD_LAW_HERTZ, NULL, NULL);
+            if (!strcmp(law, "user")) md_set_contact_law(&m, MD_LAW_USER, linear_fn, NULL);
             t = now();
             if (md_step(&m, steps) != MD_OK) { fprintf(stderr, "bench: %s\n", m.error); return 1; }
             sec[r] = now() - t;
@@ -123,13 +141,13 @@ int main(int argc, char **argv)
                 qsort(sec, (size_t)repeat, sizeof sec[0], cmp_double);
                 med = sec[repeat / 2];
                 if (csv)
-                    printf("%s,%d,%d,%ld,%.4f,%.4e,%ld\n", scene, m.mNum, threads, steps, med,
-                           (double)m.mNum * steps / med, peak_rss_bytes());
+                    printf("%s,%d,%d,%ld,%.4f,%.4e,%ld,%s\n", scene, m.mNum, threads, steps, med,
+                           (double)m.mNum * steps / med, peak_rss_bytes(), law);
                 else
                     printf("%-6s elements %d threads %d steps %ld: %.3f s, %.3e element-steps/s, "
-                           "peak RSS %.1f MiB (%.0f B/element), row width %d, rebuilds %d\n",
+                           "peak RSS %.1f MiB (%.0f B/element), row width %d, rebuilds %d, law %s\n",
                            scene, m.mNum, threads, steps, med, (double)m.mNum * steps / med,
-                           peak_rss_bytes() / 1048576.0, (double)peak_rss_bytes() / m.mNum, m.nCol, m.nRebuild);
+                           peak_rss_bytes() / 1048576.0, (double)peak_rss_bytes() / m.mNum, m.nCol, m.nRebuild, law);
             }
             md_model_free(&m);
         }
