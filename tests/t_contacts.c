@@ -343,8 +343,48 @@ static void test_clump_net(void)
     md_model_free(&m);
 }
 
+/* Determinism (STYLE.md 8): a Hertz scene of clumps with more rows than the
+   threading threshold gives the same bits on 1 and 2 threads. */
+static void tk_thread_scene(md_model *m, int threads)
+{
+    md_obj o, f;
+    double p[3] = {0.1, 0.1, 0.09}, q[3] = {0.12, 0.12, 0};
+    tc_model(m, 9.8, 0.01, 3);
+    md_dense_model(1.0, 0.005, MD_SHAPE_BOX, p, &o);
+    md_obj_move(&o, 0, 0, 0.0102);
+    md_dense_model(1.0, 0.005, MD_SHAPE_BOX, q, &f);
+    md_add_elements(m, &o, 0, MD_MODEL, NULL);
+    md_add_elements(m, &f, 0, MD_WALL, NULL);
+    md_dense_free(&o); md_dense_free(&f);
+    md_set_contact_law(m, MD_LAW_HERTZ, NULL, NULL);
+    md_create_clump(m, 0, NULL, 0.5, 3u, NULL);
+    md_set_clump(m, 0, NULL);
+    md_set_standard_dt(m);
+#ifdef _OPENMP
+    omp_set_num_threads(threads);
+#else
+    (void)threads;
+#endif
+    md_step(m, 200);
+}
+
+static void test_threads_hertz_clumps(void)
+{
+    md_model a, b;
+    TEST("Hertz with clumps: same bits on 1 and 2 threads");
+    tk_thread_scene(&a, 1);
+    tk_thread_scene(&b, 2);
+    CHECK(a.mNum >= MD__OMP_MIN_ROWS, "%d rows: enough to run threaded", a.mNum);
+    CHECK(tk_same_bits(&a, &b), "1 and 2 threads differ");
+    md_model_free(&a); md_model_free(&b);
+#ifdef _OPENMP
+    omp_set_num_threads(omp_get_num_procs());
+#endif
+}
+
 static void run_contacts_tests(void)
 {
+    test_threads_hertz_clumps();
     test_hertz_impact();
     test_user_law();
     test_power_law();
