@@ -2561,6 +2561,9 @@ MD_API md_result md_step(md_model *m, int64_t n)
         return md__fail(m, MD_ERR_STATE, "md_step: search margin dSide = %g must be > 0", m->dSide);
     if ((r = md__ensure_rows(m)) != MD_OK || (r = md__ensure_scratch(m)) != MD_OK)
         return md__fail(m, r, "md_step: out of memory building nBall");
+    if (m->contact_law == MD_LAW_USER && !m->contact_fn)
+        return md__fail(m, MD_ERR_STATE, "md_step: user contact law without its callback (a loaded checkpoint?): "
+                        "call md_set_contact_law");
     if (m->overlapCheck && n > 0 && (r = md__overlap_hook(m)) != MD_OK) return r;
     for (i = 0; i < m->mNum && !damp; i++) damp = m->mVis[i] != 0;
     if (m->needPrime && n > 0 && md__prime(m) > 0 && md__log_cracks(m) != MD_OK)
@@ -4339,18 +4342,20 @@ MD_API md_result md_checkpoint_write(md_model *m, md_write_fn write, void *user)
     md__ckw_raw(&w, hdr, 24);
     /* MODL: integers then doubles, each list led by its length so later
        versions can append */
-    md__buf_le(&b, MD__CK_MODL_INTS, 4);
+    md__buf_le(&b, MD__CK_MODL_INTS + 1, 4); /* + the contact law (section 17) */
     md__buf_le(&b, (uint64_t)m->aNum, 8); md__buf_le(&b, (uint64_t)m->mNum, 8);
     md__buf_le(&b, (uint64_t)m->nCol, 8); md__buf_le(&b, (uint64_t)m->dims, 8);
     md__buf_le(&b, (uint64_t)m->shear, 8); md__buf_le(&b, (uint64_t)m->track_energy, 8);
     md__buf_le(&b, (uint64_t)m->rebuild_every_step, 8); md__buf_le(&b, (uint64_t)m->step, 8);
     md__buf_le(&b, (uint64_t)m->needRebuild, 8); md__buf_le(&b, (uint64_t)m->anyMoved, 8);
     md__buf_le(&b, (uint64_t)m->nRebuild, 8);
-    md__buf_le(&b, MD__CK_MODL_DBLS, 4);
+    md__buf_le(&b, (uint64_t)m->contact_law, 8);
+    md__buf_le(&b, MD__CK_MODL_DBLS + 1, 4); /* + overlap_limit (section 18) */
     md__buf_le(&b, md__dbits(m->dT), 8); md__buf_le(&b, md__dbits(m->dSide), 8);
     md__buf_le(&b, md__dbits(m->dSide_rate), 8); md__buf_le(&b, md__dbits(m->gravity), 8);
     md__buf_le(&b, md__dbits(m->damping_rate), 8); md__buf_le(&b, md__dbits(m->time), 8);
     md__buf_le(&b, md__dbits(m->energy0), 8);
+    md__buf_le(&b, md__dbits(m->overlap_limit), 8);
     md__ckw_chunk(&w, "MODL", &b);
     /* MATS: name and the 20 numbers of each material */
     b.n = 0;
@@ -4496,11 +4501,19 @@ static int md__ck_modl(md__ckl *L, const unsigned char *p, uint64_t len)
     t->aNum = (int)v[0]; t->mNum = (int)v[1]; t->nCol = (int)v[2]; t->dims = (int)v[3];
     t->shear = (int)v[4]; t->track_energy = (int)v[5]; t->rebuild_every_step = (int)v[6];
     t->step = (int64_t)v[7]; t->needRebuild = (int)v[8]; t->anyMoved = (int)v[9]; t->nRebuild = (int)v[10];
+    t->contact_law = MD_LAW_LINEAR; /* files before section 17 */
+    if (ni > MD__CK_MODL_INTS) {     /* a user law comes back without its callback: md_step asks for it */
+        uint64_t law = md__unle(p + 4 + 8 * MD__CK_MODL_INTS, 8);
+        if (law > MD_LAW_USER) return md__ck_bad(L, "MODL chunk: contact law %llu unknown", (unsigned long long)law);
+        t->contact_law = (int)law;
+    }
     p += 8 + 8 * ni;
     t->dT = md__bitsd(md__unle(p, 8)); t->dSide = md__bitsd(md__unle(p + 8, 8));
     t->dSide_rate = md__bitsd(md__unle(p + 16, 8)); t->gravity = md__bitsd(md__unle(p + 24, 8));
     t->damping_rate = md__bitsd(md__unle(p + 32, 8)); t->time = md__bitsd(md__unle(p + 40, 8));
     t->energy0 = md__bitsd(md__unle(p + 48, 8));
+    t->overlap_limit = nd > MD__CK_MODL_DBLS ? md__bitsd(md__unle(p + 56, 8)) : 0.25;
+    if (!(t->overlap_limit >= 0)) return md__ck_bad(L, "MODL chunk: overlap limit out of range");
     /* the element and active arrays must all be in the rest of the file:
        a count larger than that is a lie, refused before any allocation */
     need = v[0] * md__table_bytes(f, md__a_fields(t, f));

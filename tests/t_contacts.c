@@ -382,8 +382,46 @@ static void test_threads_hertz_clumps(void)
 #endif
 }
 
+/* a checkpoint keeps the law, the clump overlaps and the overlap limit:
+   the loaded model steps on to the same bits; a user law comes back without
+   its callback, and md_step says so */
+typedef struct { unsigned char *p; size_t n; } tk_mem;
+static int tk_mem_write(void *user, const void *data, size_t size)
+{
+    tk_mem *b = (tk_mem *)user;
+    unsigned char *q = (unsigned char *)realloc(b->p, b->n + size);
+    if (!q) return -1;
+    memcpy(q + b->n, data, size);
+    b->p = q; b->n += size;
+    return 0;
+}
+
+static void test_checkpoint_contacts(void)
+{
+    md_model a, b;
+    tk_mem buf = {NULL, 0};
+    TEST("checkpoint: Hertz law and clumps round trip, steps on to the same bits");
+    tk_thread_scene(&a, 1);
+    CHECK(md_checkpoint_write(&a, tk_mem_write, &buf) == MD_OK, "write: %s", a.error);
+    md_model_init(&b, NULL);
+    CHECK(md_checkpoint_load_memory(&b, buf.p, buf.n) == MD_OK, "load: %s", b.error);
+    CHECK(b.contact_law == MD_LAW_HERTZ && b.nClump && b.overlap_limit == a.overlap_limit, "law, nClump, limit back");
+    md_step(&a, 100); md_step(&b, 100);
+    CHECK(tk_same_bits(&a, &b), "loaded model steps on to the same bits");
+    md_set_contact_law(&a, MD_LAW_USER, tk_linear_fn, NULL);
+    free(buf.p); buf.p = NULL; buf.n = 0;
+    md_checkpoint_write(&a, tk_mem_write, &buf);
+    md_checkpoint_load_memory(&b, buf.p, buf.n);
+    CHECK(b.contact_law == MD_LAW_USER && md_step(&b, 1) == MD_ERR_STATE && strstr(b.error, "md_set_contact_law"),
+          "user law without callback refused: %s", b.error);
+    CHECK(md_set_contact_law(&b, MD_LAW_USER, tk_linear_fn, NULL) == MD_OK && md_step(&b, 1) == MD_OK, "steps with it");
+    free(buf.p);
+    md_model_free(&a); md_model_free(&b);
+}
+
 static void run_contacts_tests(void)
 {
+    test_checkpoint_contacts();
     test_threads_hertz_clumps();
     test_hertz_impact();
     test_user_law();
