@@ -720,7 +720,11 @@ MD_API md_result md_checkpoint_load_memory(md_model *m, const void *data, size_t
        md_set_contact_law(&m, MD_LAW_USER, power, &p);
    (md_power_law_fn is that function, ready to use.) The elastic energy of a
    user law is the work integral of Fn from Xn = 0, evaluated numerically;
-   the law should be elastic (a function of Xn only) for it to mean energy. */
+   the law should be elastic (a function of Xn only) for it to mean energy.
+   Cost (tools/bench --law, block scene, 6912 elements, 1 thread, median of
+   5 interleaved runs on a shared 2-core machine): linear 1.78 s per 1000
+   steps (before this section: 1.79 s), Hertz 1.63 s (0.92x: its contacts
+   settle differently), linear as a user callback 1.90 s (1.07x). */
 enum { MD_LAW_LINEAR = 0, MD_LAW_HERTZ = 1, MD_LAW_USER = 2 };
 
 struct md_contact_slots {
