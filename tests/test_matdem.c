@@ -35,6 +35,7 @@ static const char *g_test = "";
 #include "t_groups.c"
 #include "t_sweep.c"
 #include "t_kernel.c"
+#include "t_contacts.c"
 
 int main(void)
 {
@@ -45,6 +46,7 @@ int main(void)
     run_groups_tests();
     run_sweep_tests();
     run_kernel_tests();
+    run_contacts_tests();
     printf("%d passed, %d failed\n", g_pass, g_fail);
     return g_fail ? 1 : 0;
 }
