@@ -112,7 +112,7 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[a], "--repeat") && a + 1 < argc) repeat = atoi(argv[++a]);
         else if (!strcmp(argv[a], "--csv")) csv = 1;
         else if (!strcmp(argv[a], "--law") && a + 1 < argc) law = argv[++a];
-        else { fprintf(stderr, "usage: bench [--scene block] [--nx N] [--threads T] [--steps S] [--repeat K] [--csv]\n"); return 2; }
+        else { fprintf(stderr, "usage: bench [--scene block] [--nx N] [--threads T] [--steps S] [--repeat K] [--law linear|hertz|user] [--csv]\n"); return 2; }
     }
     if (repeat < 1) repeat = 1;
     if (repeat > 32) repeat = 32;
@@ -126,8 +126,7 @@ int main(int argc, char **argv)
 #else
     threads = 1;
 #endif
-    if (csv) printf("scene,elements,threads,steps,seconds,element_steps_per_s,peak_rss_bytes,model_bytes\n");
-    if (csv) printf("scene,elements,threads,steps,seconds,element_steps_per_s,peak_rss_bytes,law\n");
+    if (csv) printf("scene,elements,threads,steps,seconds,element_steps_per_s,peak_rss_bytes,model_bytes,law\n");
     {
         md_model m;
         double t, med;
@@ -142,21 +141,15 @@ int main(int argc, char **argv)
                 qsort(sec, (size_t)repeat, sizeof sec[0], cmp_double);
                 med = sec[repeat / 2];
                 if (csv)
-                    printf("%s,%d,%d,%ld,%.4f,%.4e,%ld,%lu\n", scene, m.mNum, threads, steps, med,
-                           (double)m.mNum * steps / med, peak_rss_bytes(), (unsigned long)md_memory_bytes(&m));
+                    printf("%s,%d,%d,%ld,%.4f,%.4e,%ld,%lu,%s\n", scene, m.mNum, threads, steps, med,
+                           (double)m.mNum * steps / med, peak_rss_bytes(), (unsigned long)md_memory_bytes(&m), law);
                 else
                     printf("%-6s elements %d threads %d steps %ld: %.3f s, %.3e element-steps/s, "
-                           "peak RSS %.1f MiB (%.0f B/element), model %.0f B/element, row width %d, rebuilds %d\n",
+                           "peak RSS %.1f MiB (%.0f B/element), model %.0f B/element, row width %d, rebuilds %d, "
+                           "law %s\n",
                            scene, m.mNum, threads, steps, med, (double)m.mNum * steps / med,
                            peak_rss_bytes() / 1048576.0, (double)peak_rss_bytes() / m.mNum,
-                           (double)md_memory_bytes(&m) / m.mNum, m.nCol, m.nRebuild);
-                    printf("%s,%d,%d,%ld,%.4f,%.4e,%ld,%s\n", scene, m.mNum, threads, steps, med,
-                           (double)m.mNum * steps / med, peak_rss_bytes(), law);
-                else
-                    printf("%-6s elements %d threads %d steps %ld: %.3f s, %.3e element-steps/s, "
-                           "peak RSS %.1f MiB (%.0f B/element), row width %d, rebuilds %d, law %s\n",
-                           scene, m.mNum, threads, steps, med, (double)m.mNum * steps / med,
-                           peak_rss_bytes() / 1048576.0, (double)peak_rss_bytes() / m.mNum, m.nCol, m.nRebuild, law);
+                           (double)md_memory_bytes(&m) / m.mNum, m.nCol, m.nRebuild, law);
             }
             md_model_free(&m);
         }
