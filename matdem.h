@@ -123,6 +123,15 @@
      - clumps (section 18): md_set_clump stores -gap in nClump, bonds the pair
        and gives it nBondRate = infinity, so Fn >= Fb and the shear cap never
        break it; only leaving the search range (gap > dSide) does.
+     - the first step after the model changed (elements, bonds, materials,
+       gravity, damping, fixed DOF) first computes the accelerations at the
+       present positions: velocity Verlet needs a(x0), so free fall and the
+       first contact are right from the first step.
+     - the watchdog (m->watchdog, on by default; section 9): md_step refuses a
+       dT above T_min / 12.5 (4 x the unrounded standard step, MatDEM's own
+       limit), and stops with MD_ERR_UNSTABLE naming the element when one is
+       no longer finite, moves more than dSide / 2 in one step (contacts could
+       be missed), or leaves the domain set by md_set_domain.
      - big overlaps: the first md_step after md_add_elements checks non-clump
        pairs; an overlap above overlap_limit (0.25) of the smaller radius makes
        that call return MD_ERR_STATE naming the pair and the fix (md_set_clump,
@@ -139,7 +148,7 @@
      6. Neighbour matrix: cell grid, rows, state kept across rebuilds
      7. Bonds and the crack log
      8. Contact law: linear elastic bonded (the row kernel)
-     9. Stepping: damping, velocity Verlet, time step, balance
+     9. Stepping: damping, velocity Verlet, time step, balance, watchdog
     10. Energy bookkeeping
     11. Read-back: slot forces, wall forces, element stress
     12. Pictures: views of a model to PPM/PNG
