@@ -20,13 +20,13 @@ all: $(B)/test_matdem $(EXAMPLES) $(TOOLS)
 $(B):
 	mkdir -p $(B)
 
-$(B)/test_matdem: tests/test_matdem.c $(wildcard tests/t_*.c) matdem.h | $(B)
+$(B)/test_matdem: tests/test_matdem.c $(wildcard tests/t_*.c) tests/sink.h matdem.h | $(B)
 	$(CC) $(CFLAGS) $(OMP) -I. $< -o $@ $(LDLIBS)
 
 $(B)/%: examples/%.c matdem.h | $(B)
 	$(CC) $(CFLAGS) $(OMP) -I. $< -o $@ $(LDLIBS)
 
-$(B)/%: tools/%.c matdem.h | $(B)
+$(B)/%: tools/%.c tools/block_scene.h matdem.h | $(B)
 	$(CC) $(CFLAGS) $(TOOLOPT) $(OMP) -I. $< -o $@ $(LDLIBS)
 
 test: $(B)/test_matdem
@@ -45,7 +45,7 @@ bench: $(B)/bench
 # speed against error: the time-step sweep in double and float, the
 # pay-for-what-is-used table, out/sweep/sweep.csv and error_vs_speed.png
 # (SWEEP_ARGS=--quick for a shorter run)
-$(B)/sweep_float: tools/sweep.c matdem.h | $(B)
+$(B)/sweep_float: tools/sweep.c tools/block_scene.h matdem.h | $(B)
 	$(CC) $(CFLAGS) -O3 -march=native $(OMP) -DMATDEM_REAL=float -I. $< -o $@ $(LDLIBS)
 
 sweep: $(B)/sweep $(B)/sweep_float

@@ -11,22 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-typedef struct fz_sink { unsigned char *p; size_t n, cap; } fz_sink;
-static int fz_write(void *user, const void *data, size_t size)
-{
-    fz_sink *s = (fz_sink *)user;
-    if (s->n + size > s->cap) {
-        size_t cap = s->cap ? s->cap : 1024;
-        unsigned char *q;
-        while (cap < s->n + size) cap *= 2;
-        q = (unsigned char *)realloc(s->p, cap);
-        if (!q) return -1;
-        s->p = q; s->cap = cap;
-    }
-    memcpy(s->p + s->n, data, size);
-    s->n += size;
-    return 0;
-}
+#include "sink.h"
 
 #ifndef FUZZ_MAKE_SEEDS
 /* Stepping is tried only on models whose real-valued arrays are all finite
@@ -57,13 +42,13 @@ int LLVMFuzzerTestOneInput(const unsigned char *data, size_t size)
     md_model m, m2;
     md_model_init(&m, NULL);
     if (md_checkpoint_load_memory(&m, data, size) == MD_OK) {
-        fz_sink a = {NULL, 0, 0}, b = {NULL, 0, 0};
+        tf_sink a = {NULL, 0, 0}, b = {NULL, 0, 0};
         md_view v = md_default_view(&m);
         md_image img = {0, 0, NULL};
-        if (md_checkpoint_write(&m, fz_write, &a) != MD_OK) __builtin_trap();
+        if (md_checkpoint_write(&m, tf_sink_write, &a) != MD_OK) __builtin_trap();
         md_model_init(&m2, NULL);
         if (md_checkpoint_load_memory(&m2, a.p, a.n) != MD_OK) __builtin_trap();
-        if (md_checkpoint_write(&m2, fz_write, &b) != MD_OK || a.n != b.n || memcmp(a.p, b.p, a.n) != 0) __builtin_trap();
+        if (md_checkpoint_write(&m2, tf_sink_write, &b) != MD_OK || a.n != b.n || memcmp(a.p, b.p, a.n) != 0) __builtin_trap();
         md_model_free(&m2);
         free(a.p); free(b.p);
         v.width = v.height = 40;
@@ -80,9 +65,9 @@ int LLVMFuzzerTestOneInput(const unsigned char *data, size_t size)
 #include <stdio.h>
 static void seed(md_model *m, const char *path)
 {
-    fz_sink s = {NULL, 0, 0};
+    tf_sink s = {NULL, 0, 0};
     FILE *f = fopen(path, "wb");
-    md_checkpoint_write(m, fz_write, &s);
+    md_checkpoint_write(m, tf_sink_write, &s);
     if (f) { fwrite(s.p, 1, s.n, f); fclose(f); }
     printf("%s: %zu bytes\n", path, s.n);
     free(s.p);

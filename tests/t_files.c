@@ -29,23 +29,7 @@
 #include <unistd.h>
 #endif
 
-/* a growing byte sink for md_write_fn */
-typedef struct tf_sink { unsigned char *p; size_t n, cap; } tf_sink;
-static int tf_sink_write(void *user, const void *data, size_t size)
-{
-    tf_sink *s = (tf_sink *)user;
-    if (s->n + size > s->cap) {
-        size_t cap = s->cap ? s->cap : 1024;
-        unsigned char *q;
-        while (cap < s->n + size) cap *= 2;
-        q = (unsigned char *)realloc(s->p, cap);
-        if (!q) return -1;
-        s->p = q; s->cap = cap;
-    }
-    memcpy(s->p + s->n, data, size);
-    s->n += size;
-    return 0;
-}
+#include "sink.h"
 
 static const unsigned char *tf_px(const md_image *img, int x, int y) { return img->rgb + ((size_t)y * img->w + x) * 3; }
 static int tf_same(const unsigned char *a, const unsigned char *b) { return a[0] == b[0] && a[1] == b[1] && a[2] == b[2]; }

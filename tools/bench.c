@@ -38,51 +38,7 @@ static long peak_rss_bytes(void)
     return u.ru_maxrss * 1024L;
 }
 
-/* the shared block scene; returns 0 on success */
-static int build_block(md_model *m, int NX)
-{
-    const double R = 0.005, a = sqrt(2.0) * 0.01, rho = 2650, kn = 4e5, mu = 0.5, g = 9.81;
-    const double basis[4][3] = {{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}};
-    int n = 4 * NX * NX * NX, nf = 2 * NX * NX, i, j, k, b, e = 0, f = 0, mat;
-    md_model_desc d = md_default_model_desc();
-    md_material any;
-    md_obj o, w;
-    md_real *buf = (md_real *)malloc(sizeof(md_real) * 4 * (size_t)(n + nf));
-    if (!buf) return 1;
-    o.x = buf; o.y = buf + n; o.z = buf + 2 * n; o.r = buf + 3 * n; o.groupId = NULL;
-    w.x = buf + 4 * n; w.y = w.x + nf; w.z = w.y + nf; w.r = w.z + nf; w.groupId = NULL;
-    for (i = 0; i < NX; i++)
-        for (j = 0; j < NX; j++)
-            for (k = 0; k < NX; k++)
-                for (b = 0; b < 4; b++) {
-                    o.x[e] = (i + basis[b][0]) * a; o.y[e] = (j + basis[b][1]) * a;
-                    o.z[e] = (k + basis[b][2]) * a; o.r[e] = R;
-                    if (k == 0 && basis[b][2] == 0) {
-                        w.x[f] = o.x[e]; w.y[f] = o.y[e]; w.z[f] = -2 * R; w.r[f] = R; f++;
-                    }
-                    e++;
-                }
-    o.n = n; w.n = nf;
-    d.gravity = g;
-    d.damping_rate = 0;
-    md_model_init(m, &d);
-    md_material_init(&any, "any", 1e9, 0.2, 1e6, 1e7, 0.6, rho, 2 * R);
-    md_add_material(m, &any, &mat);
-    if (md_add_elements(m, &o, mat, MD_MODEL, NULL) || md_add_elements(m, &w, mat, MD_WALL, NULL)) {
-        free(buf);
-        return 1;
-    }
-    free(buf);
-    /* the scene's own contact parameters, not the material's */
-    for (e = 0; e < m->aNum - 1; e++) { m->aKN[e] = kn; m->aKS[e] = kn; m->aMUp[e] = mu; }
-    for (e = 0; e < m->mNum; e++) {
-        m->mM[e] = rho * 4.0 / 3.0 * MD__PI * R * R * R;
-        m->mVis[e] = 0;
-        m->mGZ[e] = -m->mM[e] * g;
-    }
-    m->dT = 1e-5;
-    return md_set_nearby_ball(m) != MD_OK;
-}
+#include "block_scene.h"
 
 /* the linear law as a user callback (--law user) */
 static void linear_fn(void *user, const md_contact_slots *in, md_real *Fn)
@@ -131,7 +87,7 @@ int main(int argc, char **argv)
         md_model m;
         double t, med;
         for (r = 0; r < repeat; r++) {
-            if (build_block(&m, nx)) { fprintf(stderr, "bench: could not build the scene: %s\n", m.error); return 1; }
+            if (build_block(&m, nx, 1, 1)) { fprintf(stderr, "bench: could not build the scene: %s\n", m.error); return 1; }
             if (!strcmp(law, "hertz")) md_set_contact_law(&m, MD_LAW_HERTZ, NULL, NULL);
             if (!strcmp(law, "user")) md_set_contact_law(&m, MD_LAW_USER, linear_fn, NULL);
             t = now();

@@ -554,53 +554,7 @@ enum { PAY_DEFAULT, PAY_SHEAR_OFF, PAY_NO_ENERGY, PAY_DAMPING, PAY_BONDS, PAY_NO
 static const char *g_pay[N_PAY] = {"default", "shear off", "no energy tracking", "damping 0.05",
                                    "bonds (connect_all)", "watchdog off"};
 
-/* tools/bench's block builder (../shared/bench/README.md), with the model
-   description's switches as arguments */
-static int build_block(md_model *m, int NX, int shear, int track_energy)
-{
-    const double R = 0.005, a = sqrt(2.0) * 0.01, rho = 2650, kn = 4e5, mu = 0.5, g = 9.81;
-    const double basis[4][3] = {{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}};
-    int n = 4 * NX * NX * NX, nf = 2 * NX * NX, i, j, k, b, e = 0, f = 0, mat;
-    md_model_desc d = md_default_model_desc();
-    md_material any;
-    md_obj o, w;
-    md_real *buf = (md_real *)malloc(sizeof(md_real) * 4 * (size_t)(n + nf));
-    if (!buf) return 1;
-    o.x = buf; o.y = buf + n; o.z = buf + 2 * n; o.r = buf + 3 * n; o.groupId = NULL;
-    w.x = buf + 4 * n; w.y = w.x + nf; w.z = w.y + nf; w.r = w.z + nf; w.groupId = NULL;
-    for (i = 0; i < NX; i++)
-        for (j = 0; j < NX; j++)
-            for (k = 0; k < NX; k++)
-                for (b = 0; b < 4; b++) {
-                    o.x[e] = (md_real)((i + basis[b][0]) * a); o.y[e] = (md_real)((j + basis[b][1]) * a);
-                    o.z[e] = (md_real)((k + basis[b][2]) * a); o.r[e] = (md_real)R;
-                    if (k == 0 && basis[b][2] == 0) {
-                        w.x[f] = o.x[e]; w.y[f] = o.y[e]; w.z[f] = (md_real)(-2 * R); w.r[f] = (md_real)R; f++;
-                    }
-                    e++;
-                }
-    o.n = n; w.n = nf;
-    d.gravity = g;
-    d.damping_rate = 0;
-    d.shear = shear;
-    d.track_energy = track_energy;
-    md_model_init(m, &d);
-    md_material_init(&any, "any", 1e9, 0.2, 1e6, 1e7, 0.6, rho, 2 * R);
-    md_add_material(m, &any, &mat);
-    if (md_add_elements(m, &o, mat, MD_MODEL, NULL) || md_add_elements(m, &w, mat, MD_WALL, NULL)) {
-        free(buf);
-        return 1;
-    }
-    free(buf);
-    for (e = 0; e < m->aNum - 1; e++) { m->aKN[e] = (md_real)kn; m->aKS[e] = (md_real)kn; m->aMUp[e] = (md_real)mu; }
-    for (e = 0; e < m->mNum; e++) {
-        m->mM[e] = (md_real)(rho * 4.0 / 3.0 * MD__PI * R * R * R);
-        m->mVis[e] = 0;
-        m->mGZ[e] = -m->mM[e] * (md_real)g;
-    }
-    m->dT = 1e-5;
-    return md_set_nearby_ball(m) != MD_OK;
-}
+#include "block_scene.h"
 
 /* bytes held by the model's arrays (element, active, slot tables at their
    allocated capacity, plus the row scratch and the cell grid). Uses the
