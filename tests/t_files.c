@@ -516,6 +516,21 @@ static int tf_models_equal(md_model *a, md_model *b, char *why, size_t nwhy)
     return 1;
 }
 
+/* 100 steps rebuilding nBall every step, then 600 as usual, on a saved
+   model and its loaded copy: the state must survive rebuilds alike */
+static void tf_step_both(md_model *a, md_model *b)
+{
+    char why[128] = "";
+    a->rebuild_every_step = b->rebuild_every_step = 1;
+    md_step(a, 100);
+    md_step(b, 100);
+    a->rebuild_every_step = b->rebuild_every_step = 0;
+    md_step(a, 600);
+    md_step(b, 600);
+    CHECK(a->nRebuild > 100, "the steps include neighbour rebuilds (%d)", a->nRebuild);
+    CHECK(tf_models_equal(a, b, why, sizeof why), "after 700 more steps each: %s", why);
+}
+
 static void test_checkpoint_roundtrip(void)
 {
     md_model a, b;
@@ -532,16 +547,7 @@ static void test_checkpoint_roundtrip(void)
     CHECK(tf_models_equal(&a, &b, why, sizeof why), "loaded = saved: %s", why);
     CHECK(md_checkpoint_write(&b, tf_sink_write, &s2) == MD_OK && s2.n == s.n && memcmp(s.p, s2.p, s.n) == 0,
           "saving the loaded model gives the same bytes");
-    /* 100 steps rebuilding nBall every step, then 600 as usual: the state
-       must survive rebuilds on both sides alike */
-    a.rebuild_every_step = b.rebuild_every_step = 1;
-    md_step(&a, 100);
-    md_step(&b, 100);
-    a.rebuild_every_step = b.rebuild_every_step = 0;
-    md_step(&a, 600);
-    md_step(&b, 600);
-    CHECK(a.nRebuild > 100, "the steps include neighbour rebuilds (%d)", a.nRebuild);
-    CHECK(tf_models_equal(&a, &b, why, sizeof why), "after 700 more steps each: %s", why);
+    tf_step_both(&a, &b);
     /* through a file: temp name, then rename */
     remove("build/tf_ck.mdck");
     CHECK(md_checkpoint_save(&a, "build/tf_ck.mdck") == MD_OK, "save: %s", a.error);
@@ -638,16 +644,7 @@ static void test_checkpoint_groups(void)
     CHECK(md_del_group(&b, "floor") == MD_ERR_STATE && md_del_element(&b, 1, &b.groups[2].ids[0], NULL) == MD_ERR_STATE,
           "the protected group and its elements cannot be deleted after loading");
     CHECK(md_get_group(&b, "floor") && md_get_group(&b, "floor")->mat == 0, "the group material is there");
-    /* 100 steps rebuilding nBall every step, then 600 as usual: the state
-       must survive rebuilds on both sides alike */
-    a.rebuild_every_step = b.rebuild_every_step = 1;
-    md_step(&a, 100);
-    md_step(&b, 100);
-    a.rebuild_every_step = b.rebuild_every_step = 0;
-    md_step(&a, 600);
-    md_step(&b, 600);
-    CHECK(a.nRebuild > 100, "the steps include neighbour rebuilds (%d)", a.nRebuild);
-    CHECK(tf_models_equal(&a, &b, why, sizeof why), "after 700 more steps each: %s", why);
+    tf_step_both(&a, &b);
     CHECK(tf_pairs_between(&b, "upper", "lower") == 0, "the force cut holds through the loaded model's rebuilds");
     /* renumbering after loading: the group table and the cut follow in both */
     CHECK(md_del_element(&a, 1, &del, NULL) == MD_OK && md_del_element(&b, 1, &del, NULL) == MD_OK,
