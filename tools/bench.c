@@ -6,7 +6,11 @@
              is one wall element under each bottom-layer sphere (radius 0.005,
              centre z = -0.01), so every bottom sphere touches the plane
              z = -0.005 as in the peers' wall/gran zplane.
-   Usage: bench [--scene block] [--nx 20] [--threads 1] [--steps 1000]
+     bonded  the block bonded (md_connect_all), the top layer pressed with a
+             platen body force of 1e3 x its weight (tools/block_scene.h)
+     pile    a random polydisperse pile (radius ratio 2.3) falling onto the
+             floor with damping and friction, about 4 NX^3 elements
+   Usage: bench [--scene block|bonded|pile] [--nx 20] [--threads 1] [--steps 1000]
                 [--repeat 3] [--csv] [--law linear|hertz|user]
    --law picks the normal contact law: the built-in linear one (default),
    Hertz, or the linear law written as a user callback (the cost of the
@@ -68,7 +72,7 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[a], "--repeat") && a + 1 < argc) repeat = atoi(argv[++a]);
         else if (!strcmp(argv[a], "--csv")) csv = 1;
         else if (!strcmp(argv[a], "--law") && a + 1 < argc) law = argv[++a];
-        else { fprintf(stderr, "usage: bench [--scene block] [--nx N] [--threads T] [--steps S] [--repeat K] [--law linear|hertz|user] [--csv]\n"); return 2; }
+        else { fprintf(stderr, "usage: bench [--scene block|bonded|pile] [--nx N] [--threads T] [--steps S] [--repeat K] [--law linear|hertz|user] [--csv]\n"); return 2; }
     }
     if (repeat < 1) repeat = 1;
     if (repeat > 32) repeat = 32;
@@ -76,7 +80,10 @@ int main(int argc, char **argv)
         fprintf(stderr, "bench: unknown law '%s' (linear, hertz, user)\n", law);
         return 2;
     }
-    if (strcmp(scene, "block")) { fprintf(stderr, "bench: unknown scene '%s'\n", scene); return 2; }
+    if (strcmp(scene, "block") && strcmp(scene, "bonded") && strcmp(scene, "pile")) {
+        fprintf(stderr, "bench: unknown scene '%s' (block, bonded, pile)\n", scene);
+        return 2;
+    }
 #ifdef _OPENMP
     omp_set_num_threads(threads);
 #else
@@ -87,7 +94,8 @@ int main(int argc, char **argv)
         md_model m;
         double t, med;
         for (r = 0; r < repeat; r++) {
-            if (build_block(&m, nx, 1, 1)) { fprintf(stderr, "bench: could not build the scene: %s\n", m.error); return 1; }
+            if (!strcmp(scene, "block") ? build_block(&m, nx, 1, 1)
+                : !strcmp(scene, "bonded") ? build_bonded(&m, nx) : build_pile(&m, nx)) { fprintf(stderr, "bench: could not build the scene: %s\n", m.error); return 1; }
             if (!strcmp(law, "hertz")) md_set_contact_law(&m, MD_LAW_HERTZ, NULL, NULL);
             if (!strcmp(law, "user")) md_set_contact_law(&m, MD_LAW_USER, linear_fn, NULL);
             t = now();

@@ -57,4 +57,74 @@ static int build_block(md_model *m, int NX, int shear, int track_energy)
     return md_set_nearby_ball(m) != MD_OK;
 }
 
+/* The block, bonded (md_connect_all) and loaded like a uniaxial test: the
+   top layer carries a platen body force of 1e3 times its weight. 0 on
+   success. */
+static inline int build_bonded(md_model *m, int NX)
+{
+    int e;
+    md_real ztop = -1e30;
+    if (build_block(m, NX, 1, 1) || md_connect_all(m, 1e-9)) return 1;
+    for (e = 0; e < m->mNum; e++) if (m->aZ[e] > ztop) ztop = m->aZ[e];
+    for (e = 0; e < m->mNum; e++)
+        if (m->aZ[e] > ztop - 1e-9) m->mGZ[e] *= 1e3;
+    return 0;
+}
+
+/* A random polydisperse pile: about 4 NX^3 elements, radii 0.6 .. 1.4 of
+   0.005 m (ratio 2.3), on a jittered cubic lattice with room between them,
+   falling under gravity onto the same kind of floor, with MatDEM damping
+   (vRate 0.02) and friction 0.5; standard dT. 0 on success. */
+static inline int build_pile(md_model *m, int NX)
+{
+    const double R = 0.005, sp = 2.0 * 1.4 * R * 1.05, rho = 2650, kn = 4e5, mu = 0.5;
+    const int nx = (int)ceil(pow(4.0 * NX * NX * NX / 2.0, 1.0 / 3.0)), nz = 2 * nx;
+    int n = nx * nx * nz, nf, i, j, k, e = 0, mat;
+    unsigned seed = 12345;
+    md_model_desc d = md_default_model_desc();
+    md_material any;
+    md_obj o, w;
+    const int fw = (int)ceil(nx * sp / (1.6 * R)) + 2;
+    md_real *buf;
+    nf = fw * fw;
+    buf = (md_real *)malloc(sizeof(md_real) * 4 * (size_t)(n + nf));
+    if (!buf) return 1;
+    o.x = buf; o.y = buf + n; o.z = buf + 2 * n; o.r = buf + 3 * n; o.groupId = NULL;
+    w.x = buf + 4 * n; w.y = w.x + nf; w.z = w.y + nf; w.r = w.z + nf; w.groupId = NULL;
+    for (k = 0; k < nz; k++)
+        for (j = 0; j < nx; j++)
+            for (i = 0; i < nx; i++, e++) {
+                double u[4];
+                int q;
+                for (q = 0; q < 4; q++) { seed = seed * 1664525u + 1013904223u; u[q] = (seed >> 8) / 16777216.0; }
+                o.r[e] = (md_real)(R * (0.6 + 0.8 * u[0]));
+                o.x[e] = (md_real)(i * sp + 0.1 * R * (u[1] - 0.5));
+                o.y[e] = (md_real)(j * sp + 0.1 * R * (u[2] - 0.5));
+                o.z[e] = (md_real)(2 * R + k * sp + 0.1 * R * (u[3] - 0.5));
+            }
+    for (j = 0, e = 0; j < fw; j++)
+        for (i = 0; i < fw; i++, e++) {
+            w.x[e] = (md_real)((i - 1) * 1.6 * R); w.y[e] = (md_real)((j - 1) * 1.6 * R);
+            w.z[e] = (md_real)(-R); w.r[e] = (md_real)R;
+        }
+    o.n = n; w.n = nf;
+    d.gravity = 9.81;
+    d.damping_rate = 0.02;
+    md_model_init(m, &d);
+    md_material_init(&any, "any", 1e9, 0.2, 1e6, 1e7, 0.6, rho, 2 * R);
+    md_add_material(m, &any, &mat);
+    if (md_add_elements(m, &o, mat, MD_MODEL, NULL) || md_add_elements(m, &w, mat, MD_WALL, NULL)) {
+        free(buf);
+        return 1;
+    }
+    free(buf);
+    for (e = 0; e < m->aNum - 1; e++) {
+        double s2 = m->aR[e] / R; /* stiffness ~ radius, as MatDEM scales it */
+        m->aKN[e] = (md_real)(kn * s2); m->aKS[e] = (md_real)(kn * s2); m->aMUp[e] = (md_real)mu;
+    }
+    for (e = 0; e < m->mNum; e++) m->mM[e] = (md_real)(rho * 4.0 / 3.0 * MD__PI * m->aR[e] * m->aR[e] * m->aR[e]);
+    if (md_set_gravity(m, 9.81) || md_set_damping(m, 0.02) || md_set_standard_dt(m)) return 1;
+    return md_set_nearby_ball(m) != MD_OK;
+}
+
 #endif
