@@ -11,13 +11,36 @@
 #define MD_TOOLS_BLOCK_SCENE_H
 #include <stdlib.h>
 
+/* make *m from desc d with the elements o (model) and w (walls), then give
+   every element the scene's own contact values: stiffness kn (times R/R0
+   when scaled, MatDEM's radius scaling), friction mu, sphere mass of
+   density rho. buf (holding o and w) is freed. 0 on success. */
+static inline int scene_model(md_model *m, const md_model_desc *d, const md_obj *o, const md_obj *w,
+                              md_real *buf, double R0, double kn, double mu, double rho, int scaled)
+{
+    md_material any;
+    int e, mat, bad;
+    md_model_init(m, d);
+    md_material_init(&any, "any", 1e9, 0.2, 1e6, 1e7, 0.6, rho, 2 * R0);
+    md_add_material(m, &any, &mat);
+    bad = md_add_elements(m, o, mat, MD_MODEL, NULL) || md_add_elements(m, w, mat, MD_WALL, NULL);
+    free(buf);
+    if (bad) return 1;
+    for (e = 0; e < m->aNum - 1; e++) {
+        const double k = scaled ? kn * m->aR[e] / R0 : kn;
+        m->aKN[e] = (md_real)k; m->aKS[e] = (md_real)k; m->aMUp[e] = (md_real)mu;
+    }
+    for (e = 0; e < m->mNum; e++)
+        m->mM[e] = (md_real)(rho * 4.0 / 3.0 * MD__PI * m->aR[e] * m->aR[e] * m->aR[e]);
+    return 0;
+}
+
 static int build_block(md_model *m, int NX, int shear, int track_energy)
 {
     const double R = 0.005, a = sqrt(2.0) * 0.01, rho = 2650, kn = 4e5, mu = 0.5, g = 9.81;
     const double basis[4][3] = {{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}};
-    int n = 4 * NX * NX * NX, nf = 2 * NX * NX, i, j, k, b, e = 0, f = 0, mat;
+    int n = 4 * NX * NX * NX, nf = 2 * NX * NX, i, j, k, b, e = 0, f = 0;
     md_model_desc d = md_default_model_desc();
-    md_material any;
     md_obj o, w;
     md_real *buf = (md_real *)malloc(sizeof(md_real) * 4 * (size_t)(n + nf));
     if (!buf) return 1;
@@ -39,17 +62,8 @@ static int build_block(md_model *m, int NX, int shear, int track_energy)
     d.damping_rate = 0;
     d.shear = shear;
     d.track_energy = track_energy;
-    md_model_init(m, &d);
-    md_material_init(&any, "any", 1e9, 0.2, 1e6, 1e7, 0.6, rho, 2 * R);
-    md_add_material(m, &any, &mat);
-    if (md_add_elements(m, &o, mat, MD_MODEL, NULL) || md_add_elements(m, &w, mat, MD_WALL, NULL)) {
-        free(buf);
-        return 1;
-    }
-    free(buf);
-    for (e = 0; e < m->aNum - 1; e++) { m->aKN[e] = (md_real)kn; m->aKS[e] = (md_real)kn; m->aMUp[e] = (md_real)mu; }
+    if (scene_model(m, &d, &o, &w, buf, R, kn, mu, rho, 0)) return 1;
     for (e = 0; e < m->mNum; e++) {
-        m->mM[e] = (md_real)(rho * 4.0 / 3.0 * MD__PI * R * R * R);
         m->mVis[e] = 0;
         m->mGZ[e] = -m->mM[e] * (md_real)g;
     }
@@ -79,10 +93,9 @@ static inline int build_pile(md_model *m, int NX)
 {
     const double R = 0.005, sp = 2.0 * 1.4 * R * 1.05, rho = 2650, kn = 4e5, mu = 0.5;
     const int nx = (int)ceil(pow(4.0 * NX * NX * NX / 2.0, 1.0 / 3.0)), nz = 2 * nx;
-    int n = nx * nx * nz, nf, i, j, k, e = 0, mat;
+    int n = nx * nx * nz, nf, i, j, k, e = 0;
     unsigned seed = 12345;
     md_model_desc d = md_default_model_desc();
-    md_material any;
     md_obj o, w;
     const int fw = (int)ceil(nx * sp / (1.6 * R)) + 2;
     md_real *buf;
@@ -110,19 +123,7 @@ static inline int build_pile(md_model *m, int NX)
     o.n = n; w.n = nf;
     d.gravity = 9.81;
     d.damping_rate = 0.02;
-    md_model_init(m, &d);
-    md_material_init(&any, "any", 1e9, 0.2, 1e6, 1e7, 0.6, rho, 2 * R);
-    md_add_material(m, &any, &mat);
-    if (md_add_elements(m, &o, mat, MD_MODEL, NULL) || md_add_elements(m, &w, mat, MD_WALL, NULL)) {
-        free(buf);
-        return 1;
-    }
-    free(buf);
-    for (e = 0; e < m->aNum - 1; e++) {
-        double s2 = m->aR[e] / R; /* stiffness ~ radius, as MatDEM scales it */
-        m->aKN[e] = (md_real)(kn * s2); m->aKS[e] = (md_real)(kn * s2); m->aMUp[e] = (md_real)mu;
-    }
-    for (e = 0; e < m->mNum; e++) m->mM[e] = (md_real)(rho * 4.0 / 3.0 * MD__PI * m->aR[e] * m->aR[e] * m->aR[e]);
+    if (scene_model(m, &d, &o, &w, buf, R, kn, mu, rho, 1)) return 1;
     if (md_set_gravity(m, 9.81) || md_set_damping(m, 0.02) || md_set_standard_dt(m)) return 1;
     return md_set_nearby_ball(m) != MD_OK;
 }
