@@ -1207,13 +1207,94 @@ static int md__thread_id(void) { return 0; }
 
 static md_real md__minr(md_real a, md_real b) { return a < b ? a : b; }
 
+/* Every allocation of the library goes through md__alloc, md__realloc and
+   md__free (never MD_MALLOC/MD_FREE directly): a block carries a header, the
+   distance from the allocator's pointer to the one handed out. Large arrays
+   start on a 64-byte line and on a different line within a 4 KiB page each
+   (a counter per thread picks it). Without that, every array of a model
+   starts at the same page offset (the allocator maps large blocks page by
+   page), element i of the 30-odd arrays the kernel reads falls in one L1
+   cache set, and the set thrashes: measured 13 % of the block bench. The
+   addresses never change a result. */
+#if defined(_MSC_VER)
+#define MD__TLS __declspec(thread)
+#elif defined(__GNUC__) || defined(__clang__)
+#define MD__TLS __thread
+#else
+#define MD__TLS
+#endif
+enum { MD__HDR = 16, MD__STAGGER_MIN = 16384 };
+static MD__TLS unsigned md__stagger_seq;
+
+/* the header, just below the pointer handed out: its distance from the
+   allocator's pointer, then (below that) the size asked for */
+static void md__hdr_set(unsigned char *p, size_t off, size_t bytes)
+{
+    memcpy(p - sizeof off, &off, sizeof off);
+    memcpy(p - 2 * sizeof off, &bytes, sizeof bytes);
+}
+
+static size_t md__hdr_get(const void *p, int which)
+{
+    size_t v;
+    memcpy(&v, (const unsigned char *)p - (which + 1) * sizeof v, sizeof v);
+    return v;
+}
+
+static void *md__alloc_bytes(size_t bytes)
+{
+    const int big = bytes >= MD__STAGGER_MIN;
+    const size_t stag = big ? (size_t)((md__stagger_seq++ * 37u) & 63u) * 64 : 0;
+    const size_t pad = MD__HDR + (big ? 63 + stag : 0);
+    unsigned char *b, *p;
+    if (bytes > (size_t)-1 - pad) return NULL;
+    b = (unsigned char *)MD_MALLOC(bytes + pad);
+    if (!b) return NULL;
+    p = b + MD__HDR;
+    if (big) p += ((64 - (uintptr_t)p % 64) % 64) + stag;
+    md__hdr_set(p, (size_t)(p - b), bytes);
+    return p;
+}
+
 /* allocate n elements of size sz (NULL for n == 0 is not an error) */
-static void *md__alloc(size_t n, size_t sz) { return MD_MALLOC(n * sz > 0 ? n * sz : 1); }
+static void *md__alloc(size_t n, size_t sz) { return md__alloc_bytes(n * sz > 0 ? n * sz : 1); }
 static void *md__calloc(size_t n, size_t sz)
 {
     void *p = md__alloc(n, sz);
     if (p) memset(p, 0, n * sz);
     return p;
+}
+
+static void md__free(void *p);
+
+/* realloc of a block from md__alloc (NULL: a new one). A block that grows
+   past the stagger threshold moves to a staggered one (arrays start small
+   and grow); otherwise the allocator's realloc, the header keeping its
+   distance. */
+static void *md__realloc(void *p, size_t bytes)
+{
+    size_t off, old;
+    unsigned char *b;
+    if (!p) return md__alloc_bytes(bytes);
+    off = md__hdr_get(p, 0);
+    old = md__hdr_get(p, 1);
+    if (bytes >= MD__STAGGER_MIN && off == MD__HDR) {
+        void *q = md__alloc_bytes(bytes);
+        if (!q) return NULL;
+        memcpy(q, p, old < bytes ? old : bytes);
+        md__free(p);
+        return q;
+    }
+    if (bytes > (size_t)-1 - off) return NULL;
+    b = (unsigned char *)MD_REALLOC((unsigned char *)p - off, off + (bytes > 0 ? bytes : 1));
+    if (!b) return NULL;
+    md__hdr_set(b + off, off, bytes);
+    return b + off;
+}
+
+static void md__free(void *p)
+{
+    if (p) MD_FREE((unsigned char *)p - md__hdr_get(p, 0));
 }
 
 /* ==========================================================================
@@ -1429,7 +1510,7 @@ static md_result md__grow_fields(md__field *f, int n, size_t cap)
     for (k = 0; k < n; k++) {
         void *p = md__fget(f[k]), *q;
         if (!p) continue;
-        q = MD_REALLOC(p, cap * f[k].size > 0 ? cap * f[k].size : 1);
+        q = md__realloc(p, cap * f[k].size > 0 ? cap * f[k].size : 1);
         if (!q) return MD_ERR_NOMEM; /* those done so far are only larger */
         md__fset(f[k], q);
     }
@@ -1477,7 +1558,7 @@ static md_result md__reserve_m(md_model *m, int need)
 static void md__free_fields(md__field *f, int n)
 {
     int k;
-    for (k = 0; k < n; k++) { MD_FREE(md__fget(f[k])); md__fset(f[k], NULL); }
+    for (k = 0; k < n; k++) { md__free(md__fget(f[k])); md__fset(f[k], NULL); }
 }
 
 /* allocate a table's arrays at cap entries each; all or none */
@@ -1563,9 +1644,9 @@ MD_API void md_model_free(md_model *m)
     n = md__a_fields(m, f); md__free_fields(f, n);
     n = md__m_fields(m, f); md__free_fields(f, n);
     n = md__slot_fields(m, f, 1); md__free_fields(f, n);
-    MD_FREE(m->Mats); MD_FREE(m->cracks);
-    MD_FREE(m->gridStart); MD_FREE(m->gridIds); MD_FREE(m->gridCell);
-    MD_FREE(m->rowScratch); MD_FREE(m->nMirror);
+    md__free(m->Mats); md__free(m->cracks);
+    md__free(m->gridStart); md__free(m->gridIds); md__free(m->gridCell);
+    md__free(m->rowScratch); md__free(m->nMirror);
     md__groups_free(m);
     {
         md_log_fn log = m->log;
@@ -1610,7 +1691,7 @@ MD_API md_result md_add_material(md_model *m, const md_material *mat, int *id)
         md_macro_to_micro(macro, t.d, &p2, why, sizeof why);
         return md__fail(m, r, "md_add_material '%s': %s", t.name, why);
     }
-    p = (md_material *)MD_REALLOC(m->Mats, (size_t)(m->nMat + 1) * sizeof *p);
+    p = (md_material *)md__realloc(m->Mats, (size_t)(m->nMat + 1) * sizeof *p);
     if (!p) return md__fail(m, MD_ERR_NOMEM, "md_add_material: out of memory");
     m->Mats = p;
     m->Mats[m->nMat] = t;
@@ -1734,10 +1815,10 @@ static md_result md__renumber(md_model *m, const int *old2new, int mNew, int aNe
     for (k = 0; k < nfm; k++) ok &= (nm[k] = md__calloc((size_t)capM, fm[k].size)) != NULL;
     for (k = 0; k < nfs; k++) ok &= (ns[k] = md__calloc((size_t)capM * W, fs[k].size)) != NULL;
     if (!ok) {
-        for (k = 0; k < nfa; k++) MD_FREE(na[k]);
-        for (k = 0; k < nfm; k++) MD_FREE(nm[k]);
-        for (k = 0; k < nfs; k++) MD_FREE(ns[k]);
-        MD_FREE(new2old); MD_FREE(fresh);
+        for (k = 0; k < nfa; k++) md__free(na[k]);
+        for (k = 0; k < nfm; k++) md__free(nm[k]);
+        for (k = 0; k < nfs; k++) md__free(ns[k]);
+        md__free(new2old); md__free(fresh);
         return MD_ERR_NOMEM;
     }
     for (i = 0; i < aNew; i++) new2old[i] = -1;
@@ -1771,9 +1852,9 @@ static md_result md__renumber(md_model *m, const int *old2new, int mNew, int aNe
         for (; w < W; w++) ((int *)ns[0])[(size_t)i * W + w] = -1; /* marked, cleared below */
     }
     /* commit */
-    for (k = 0; k < nfa; k++) { MD_FREE(md__fget(fa[k])); md__fset(fa[k], na[k]); }
-    for (k = 0; k < nfm; k++) { MD_FREE(md__fget(fm[k])); md__fset(fm[k], nm[k]); }
-    for (k = 0; k < nfs; k++) { MD_FREE(md__fget(fs[k])); md__fset(fs[k], ns[k]); }
+    for (k = 0; k < nfa; k++) { md__free(md__fget(fa[k])); md__fset(fa[k], na[k]); }
+    for (k = 0; k < nfm; k++) { md__free(md__fget(fm[k])); md__fset(fm[k], nm[k]); }
+    for (k = 0; k < nfs; k++) { md__free(md__fget(fs[k])); md__fset(fs[k], ns[k]); }
     m->aNum = aNew; m->mNum = mNew; m->capA = capA; m->capM = capM;
     for (i = 0; i < mNew; i++) {
         if (m->nBall) {
@@ -1799,7 +1880,7 @@ static md_result md__renumber(md_model *m, const int *old2new, int mNew, int aNe
                 if (t >= 0) md__copy_slot_mirrored(m, a, (size_t)j * m->nCol + t);
             }
         }
-    MD_FREE(new2old); MD_FREE(fresh);
+    md__free(new2old); md__free(fresh);
     return MD_OK;
 }
 
@@ -1894,7 +1975,7 @@ MD_API md_result md_add_elements(md_model *m, const md_obj *obj, int mat_id,
             for (e = 0; e < m->aNum; e++)
                 old2new[e] = e < mOld ? e : e < vOld ? e + n : e < vOld + n ? mOld + (e - vOld) : e;
             r = md__renumber(m, old2new, mOld + n, m->aNum);
-            MD_FREE(old2new);
+            md__free(old2new);
         }
         if (r != MD_OK) { /* undo the append */
             size_t s, ns = m->nBall ? (size_t)m->mNum * m->nCol : 0;
@@ -1927,7 +2008,7 @@ static md_result md__redefine(md_model *m, const unsigned char *is_active, int *
     old2new[a - 1] = a - 1;
     r = md__renumber(m, old2new, mNew, a);
     if (r == MD_OK && old2new_out) memcpy(old2new_out, old2new, (size_t)a * sizeof(int));
-    MD_FREE(old2new);
+    md__free(old2new);
     return r;
 }
 
@@ -1946,7 +2027,7 @@ static md_result md__define_kind(md_model *m, int n, const int *ids, int *old2ne
     for (e = 0; e < m->aNum; e++) act[e] = (unsigned char)(e < m->mNum);
     for (e = 0; e < n; e++) act[ids[e]] = (unsigned char)to_active;
     r = md__redefine(m, act, old2new);
-    MD_FREE(act);
+    md__free(act);
     if (r != MD_OK) return md__fail(m, r, "%s: out of memory", fn);
     return MD_OK;
 }
@@ -2101,16 +2182,16 @@ static md_result md__grid_build(md_model *m)
     m->gridH = h;
     for (k = 0; k < 3; k++) m->gridOrigin[k] = lo[k];
     if (cells + 1 > m->capGrid) {
-        int *p = (int *)MD_REALLOC(m->gridStart, (cells + 1) * sizeof(int));
+        int *p = (int *)md__realloc(m->gridStart, (cells + 1) * sizeof(int));
         if (!p) return MD_ERR_NOMEM;
         m->gridStart = p;
         m->capGrid = cells + 1;
     }
     if ((size_t)m->aNum > m->capGridE) {
-        int *a = (int *)MD_REALLOC(m->gridIds, (size_t)m->aNum * sizeof(int)), *b;
+        int *a = (int *)md__realloc(m->gridIds, (size_t)m->aNum * sizeof(int)), *b;
         if (!a) return MD_ERR_NOMEM;
         m->gridIds = a;
-        b = (int *)MD_REALLOC(m->gridCell, (size_t)m->aNum * sizeof(int));
+        b = (int *)md__realloc(m->gridCell, (size_t)m->aNum * sizeof(int));
         if (!b) return MD_ERR_NOMEM;
         m->gridCell = b;
         m->capGridE = (size_t)m->aNum;
@@ -2212,7 +2293,7 @@ static md_result md__restride(md_model *m, int Wn)
         char *p = (char *)md__fget(f[k]);
         size_t z = f[k].size;
         if (Wn > W) {
-            p = (char *)MD_REALLOC(p, rows * Wn * z);
+            p = (char *)md__realloc(p, rows * Wn * z);
             if (!p) return MD_ERR_NOMEM; /* arrays done so far are only larger */
             md__fset(f[k], p);
             for (i = m->mNum - 1; i >= 0; i--) memmove(p + (size_t)i * Wn * z, p + (size_t)i * W * z, (size_t)W * z);
@@ -2226,7 +2307,7 @@ static md_result md__restride(md_model *m, int Wn)
             for (s = W; s < Wn; s++) md__slot_clear(m, (size_t)i * Wn + s);
     if (Wn < W) /* give the memory back; a failed shrink keeps the larger block */
         for (k = 0; k < nf; k++) {
-            void *q = MD_REALLOC(md__fget(f[k]), rows * Wn * f[k].size);
+            void *q = md__realloc(md__fget(f[k]), rows * Wn * f[k].size);
             if (q) md__fset(f[k], q);
         }
     return MD_OK;
@@ -2269,7 +2350,7 @@ static md_result md__ensure_bonds(md_model *m)
     b = (unsigned char *)md__calloc(n, 1);
     k = (unsigned char *)md__calloc(n, 1);
     r = (md_real *)md__alloc(n, sizeof(md_real));
-    if (!b || !k || !r) { MD_FREE(b); MD_FREE(k); MD_FREE(r); return MD_ERR_NOMEM; }
+    if (!b || !k || !r) { md__free(b); md__free(k); md__free(r); return MD_ERR_NOMEM; }
     for (s = 0; s < n; s++) r[s] = 1;
     m->bFilter = b; m->nBreak = k; m->nBondRate = r;
     return MD_OK;
@@ -2325,9 +2406,9 @@ static md_result md__mirror_build(md_model *m)
     const size_t n = (size_t)m->mNum * W;
     unsigned char *p;
     int i;
-    if (W > 255 || n == 0) { MD_FREE(m->nMirror); m->nMirror = NULL; return MD_OK; }
-    p = (unsigned char *)MD_REALLOC(m->nMirror, n);
-    if (!p) { MD_FREE(m->nMirror); m->nMirror = NULL; return MD_ERR_NOMEM; }
+    if (W > 255 || n == 0) { md__free(m->nMirror); m->nMirror = NULL; return MD_OK; }
+    p = (unsigned char *)md__realloc(m->nMirror, n);
+    if (!p) { md__free(m->nMirror); m->nMirror = NULL; return MD_ERR_NOMEM; }
     m->nMirror = p;
     MD__OMP_FOR
     for (i = 0; i < m->mNum; i++) {
@@ -2363,7 +2444,7 @@ static md_result md__rebuild(md_model *m)
         per = (size_t)m->nCol * (rec + sizeof(int));
         per = (per + 63) / 64 * 64;
         if (per * threads > m->capScratch) {
-            unsigned char *p = (unsigned char *)MD_REALLOC(m->rowScratch, per * threads);
+            unsigned char *p = (unsigned char *)md__realloc(m->rowScratch, per * threads);
             if (!p) return MD_ERR_NOMEM;
             m->rowScratch = p;
             m->capScratch = per * threads;
@@ -2468,7 +2549,7 @@ static md_result md__bond_sets(md_model *m, int n1, const int *ids1, int n2, con
     if (!m->bFilter) return MD_OK; /* nothing bonded, nothing to break */
     in1 = md__mask(m, n1, ids1);
     in2 = md__mask(m, n2, ids2);
-    if (!in1 || !in2) { MD_FREE(in1); MD_FREE(in2); return md__fail(m, MD_ERR_NOMEM, "%s: out of memory", fn); }
+    if (!in1 || !in2) { md__free(in1); md__free(in2); return md__fail(m, MD_ERR_NOMEM, "%s: out of memory", fn); }
     for (i = 0; i < m->mNum; i++)
         for (s = 0; s < m->nCol; s++) {
             size_t a = (size_t)i * m->nCol + s;
@@ -2477,7 +2558,7 @@ static md_result md__bond_sets(md_model *m, int n1, const int *ids1, int n2, con
             if (bond && md__slot_gap(m, i, a) <= gap_max) m->bFilter[a] = 1;
             if (!bond) m->bFilter[a] = 0;
         }
-    MD_FREE(in1); MD_FREE(in2);
+    md__free(in1); md__free(in2);
     m->needPrime = 1;
     return MD_OK;
 }
@@ -2528,7 +2609,7 @@ static md_result md__log_cracks(md_model *m)
             if (j < m->mNum && j < i) { m->nBreak[a] = 0; continue; }
             if (m->nCrack == m->capCrack) {
                 int64_t cap = m->capCrack ? 2 * m->capCrack : 64;
-                md_crack *p = (md_crack *)MD_REALLOC(m->cracks, (size_t)cap * sizeof *p);
+                md_crack *p = (md_crack *)md__realloc(m->cracks, (size_t)cap * sizeof *p);
                 if (!p) { r = MD_ERR_NOMEM; m->nBreak[a] = 0; continue; }
                 m->cracks = p;
                 m->capCrack = cap;
@@ -3193,7 +3274,7 @@ static md_result md__alloc_damping(md_model *m)
     md_real *p[3];
     int k;
     for (k = 0; k < 3; k++) p[k] = (md_real *)md__alloc((size_t)m->capM, sizeof(md_real));
-    if (!p[0] || !p[1] || !p[2]) { for (k = 0; k < 3; k++) MD_FREE(p[k]); return MD_ERR_NOMEM; }
+    if (!p[0] || !p[1] || !p[2]) { for (k = 0; k < 3; k++) md__free(p[k]); return MD_ERR_NOMEM; }
     for (k = 0; k < 3; k++) memset(p[k], 0, (size_t)m->mNum * sizeof(md_real));
     m->mVFX = p[0]; m->mVFY = p[1]; m->mVFZ = p[2];
     return MD_OK;
@@ -3568,7 +3649,7 @@ MD_API md_result md_image_init(md_image *img, int w, int h)
 MD_API void md_image_free(md_image *img)
 {
     if (!img) return;
-    MD_FREE(img->rgb);
+    md__free(img->rgb);
     img->rgb = NULL; img->w = img->h = 0;
 }
 
@@ -3691,7 +3772,7 @@ static void md__buf_put(md__buf *b, const void *d, size_t n)
         size_t cap = b->cap ? b->cap : 4096;
         unsigned char *q;
         while (cap < b->n + n) cap *= 2;
-        q = (unsigned char *)MD_REALLOC(b->p, cap);
+        q = (unsigned char *)md__realloc(b->p, cap);
         if (!q) { b->bad = 1; return; }
         b->p = q; b->cap = cap;
     }
@@ -3794,7 +3875,7 @@ static md_result md__zlib(const unsigned char *d, size_t n, md__buf *out)
     uint32_t a = 1, b = 0;
     unsigned char hdr[2] = {0x78, 0x01};
     if (!head) return MD_ERR_NOMEM;
-    if (n > 0x7fffffff) { MD_FREE(head); return MD_ERR_ARG; }
+    if (n > 0x7fffffff) { md__free(head); return MD_ERR_ARG; }
     memset(head, 0xff, sizeof(int) << MD__HASH_BITS); /* -1: empty */
     /* zlib header: CMF 0x78 = deflate with a 32 KB window; FLG 0x01 makes
        CMF * 256 + FLG a multiple of 31 as RFC 1950 asks */
@@ -3829,7 +3910,7 @@ static md_result md__zlib(const unsigned char *d, size_t n, md__buf *out)
     /* Adler-32 of the uncompressed bytes closes the zlib stream */
     for (i = 0; i < n; i++) { a = (a + d[i]) % 65521u; b = (b + a) % 65521u; }
     md__buf_u32be(out, b << 16 | a);
-    MD_FREE(head);
+    md__free(head);
     return out->bad ? MD_ERR_NOMEM : MD_OK;
 }
 #undef MD__HASH_BITS
@@ -3884,8 +3965,8 @@ static md_result md__png_builtin(const md_image *img, md_write_fn write, void *u
     memset(&z, 0, sizeof z);
     md__crc_init(&c);
     r = md__zlib(f, nf, &z);
-    MD_FREE(f);
-    if (r != MD_OK) { MD_FREE(z.p); return r; }
+    md__free(f);
+    if (r != MD_OK) { md__free(z.p); return r; }
     md__le_be32(ihdr, (uint32_t)img->w);
     md__le_be32(ihdr + 4, (uint32_t)img->h);
     ihdr[8] = 8;  /* bits per channel */
@@ -3895,10 +3976,10 @@ static md_result md__png_builtin(const md_image *img, md_write_fn write, void *u
     md__png_chunk(&out, &c, "IHDR", ihdr, 13);
     md__png_chunk(&out, &c, "IDAT", z.p, z.n);
     md__png_chunk(&out, &c, "IEND", NULL, 0);
-    MD_FREE(z.p);
-    if (out.bad) { MD_FREE(out.p); return MD_ERR_NOMEM; }
+    md__free(z.p);
+    if (out.bad) { md__free(out.p); return MD_ERR_NOMEM; }
     r = write(user, out.p, out.n) == 0 ? MD_OK : MD_ERR_IO;
-    MD_FREE(out.p);
+    md__free(out.p);
     return r;
 }
 
@@ -3998,7 +4079,7 @@ MD_API md_result md_reference_take(md_model *m, md_reference *ref)
 MD_API void md_reference_free(md_reference *ref)
 {
     if (!ref) return;
-    MD_FREE(ref->x); MD_FREE(ref->y); MD_FREE(ref->z);
+    md__free(ref->x); md__free(ref->y); md__free(ref->z);
     ref->x = ref->y = ref->z = NULL;
     ref->n = 0;
 }
@@ -4079,7 +4160,7 @@ MD_API md_result md_field_values(md_model *m, md_field f, const md_reference *re
             v = md__active_value(m, f, e, stress);
         out[e] = v;
     }
-    MD_FREE(stress);
+    md__free(stress);
     return MD_OK;
 }
 
@@ -4524,12 +4605,12 @@ MD_API md_result md_render(md_model *m, const md_view *view, md_image *img, doub
     nz = (size_t)(s.plot[2] - s.plot[0]) * (size_t)(s.plot[3] - s.plot[1]);
     s.zbuf = (float *)md__alloc(nz, sizeof(float));
     need_img = !(img->rgb && img->w == s.v.width && img->h == s.v.height);
-    if (!val || !s.zbuf) { MD_FREE(val); MD_FREE(s.zbuf); return md__fail(m, MD_ERR_NOMEM, "md_render: out of memory"); }
-    if ((r = md_field_values(m, s.v.field, s.v.ref, val)) != MD_OK) { MD_FREE(val); MD_FREE(s.zbuf); return r; }
+    if (!val || !s.zbuf) { md__free(val); md__free(s.zbuf); return md__fail(m, MD_ERR_NOMEM, "md_render: out of memory"); }
+    if ((r = md_field_values(m, s.v.field, s.v.ref, val)) != MD_OK) { md__free(val); md__free(s.zbuf); return r; }
     if (need_img) {
         md_image fresh;
         if (md_image_init(&fresh, s.v.width, s.v.height) != MD_OK) {
-            MD_FREE(val); MD_FREE(s.zbuf);
+            md__free(val); md__free(s.zbuf);
             return md__fail(m, MD_ERR_NOMEM, "md_render: out of memory");
         }
         md_image_free(img);
@@ -4554,7 +4635,7 @@ MD_API md_result md_render(md_model *m, const md_view *view, md_image *img, doub
     if (s.bar[2] > s.bar[0]) md__draw_colorbar(&s);
     if (s.v.title && s.plot[1] > 0) md_image_text(img, 8, 6, 2, black, s.v.title);
     if (range_out) { range_out[0] = s.lo; range_out[1] = s.hi; }
-    MD_FREE(val); MD_FREE(s.zbuf);
+    md__free(val); md__free(s.zbuf);
     return MD_OK;
 }
 
@@ -4646,7 +4727,7 @@ MD_API md_result md_history_init(md_history *h, int64_t every, int n_user,
 MD_API void md_history_free(md_history *h)
 {
     if (!h) return;
-    MD_FREE(h->data);
+    md__free(h->data);
     h->data = NULL;
     h->nRow = h->capRow = 0;
 }
@@ -4660,7 +4741,7 @@ MD_API md_result md_history_record(md_model *m, md_history *h, const double *use
         return md__fail(m, MD_ERR_ARG, "md_history_record: NULL argument or history not initialised");
     if (h->nRow == h->capRow) {
         int64_t cap = h->capRow ? 2 * h->capRow : 256;
-        double *p = (double *)MD_REALLOC(h->data, (size_t)cap * h->nCol * sizeof(double));
+        double *p = (double *)md__realloc(h->data, (size_t)cap * h->nCol * sizeof(double));
         if (!p) return md__fail(m, MD_ERR_NOMEM, "md_history_record: out of memory");
         h->data = p;
         h->capRow = cap;
@@ -4858,7 +4939,7 @@ MD_API md_result md_plot_history(const md_history *h, const md_plot *p, md_image
     snprintf(yl, sizeof yl, h->unit[c][0] ? "[%s]" : "%s", h->unit[c][0] ? h->unit[c] : "");
     res = md_plot_curves(img, p->width, p->height, p->title, p->xlabel ? p->xlabel : xl,
                          p->ylabel ? p->ylabel : yl, (int)h->nRow, cols, p->n_y, ys, names);
-    MD_FREE(cols);
+    md__free(cols);
     return res;
 }
 
@@ -4897,7 +4978,7 @@ static md_result md__all_fields(md_model *m, const md_reference *ref, double **o
     if (!v) return md__fail(m, MD_ERR_NOMEM, "%s: out of memory", fn);
     for (f = 0; f < MD_FIELD_COUNT; f++)
         if (md__field_in_file(m, (md_field)f, ref) && (r = md_field_values(m, (md_field)f, ref, v + f * n)) != MD_OK) {
-            MD_FREE(v);
+            md__free(v);
             return r;
         }
     *out = v;
@@ -4914,7 +4995,7 @@ MD_API md_result md_write_vtk(md_model *m, const char *path, const md_reference 
     if (!m || !path) return md__fail(m, MD_ERR_ARG, "md_write_vtk: NULL argument");
     if ((r = md__all_fields(m, ref, &val, "md_write_vtk")) != MD_OK) return r;
     fp = fopen(path, "w");
-    if (!fp) { MD_FREE(val); return md__fail(m, MD_ERR_IO, "md_write_vtk: cannot open '%s'", path); }
+    if (!fp) { md__free(val); return md__fail(m, MD_ERR_IO, "md_write_vtk: cannot open '%s'", path); }
     n = m->aNum - 1;
     nb = md_bond_count(m);
     /* ASCII with 17 digits: every double reads back exactly and any reader
@@ -4946,7 +5027,7 @@ MD_API md_result md_write_vtk(md_model *m, const char *path, const md_reference 
     for (e = 0; e < n; e++)
         if (e < m->mNum) fprintf(fp, "%.17g %.17g %.17g\n", (double)m->mVX[e], (double)m->mVY[e], (double)m->mVZ[e]);
         else fprintf(fp, "0 0 0\n");
-    MD_FREE(val);
+    md__free(val);
     if (ferror(fp) | (fclose(fp) != 0)) return md__fail(m, MD_ERR_IO, "md_write_vtk: write to '%s' failed", path);
     return MD_OK;
 }
@@ -4960,7 +5041,7 @@ MD_API md_result md_write_csv(md_model *m, const char *path, const md_reference 
     if (!m || !path) return md__fail(m, MD_ERR_ARG, "md_write_csv: NULL argument");
     if ((r = md__all_fields(m, ref, &val, "md_write_csv")) != MD_OK) return r;
     fp = fopen(path, "w");
-    if (!fp) { MD_FREE(val); return md__fail(m, MD_ERR_IO, "md_write_csv: cannot open '%s'", path); }
+    if (!fp) { md__free(val); return md__fail(m, MD_ERR_IO, "md_write_csv: cannot open '%s'", path); }
     n = m->aNum - 1;
     fprintf(fp, "id,kind,x,y,z");
     for (f = 0; f < MD_FIELD_COUNT; f++)
@@ -4977,7 +5058,7 @@ MD_API md_result md_write_csv(md_model *m, const char *path, const md_reference 
         }
         fprintf(fp, "\n");
     }
-    MD_FREE(val);
+    md__free(val);
     if (ferror(fp) | (fclose(fp) != 0)) return md__fail(m, MD_ERR_IO, "md_write_csv: write to '%s' failed", path);
     return MD_OK;
 }
@@ -5203,7 +5284,7 @@ MD_API md_result md_checkpoint_write(md_model *m, md_write_fn write, void *user)
     n = md__slot_fields(m, f, 1); md__ckw_table(&w, 's', f, n, (uint64_t)m->mNum * (uint64_t)m->nCol);
     md__ckw_begin(&w, "END ", 0);
     md__ckw_end(&w);
-    MD_FREE(b.p);
+    md__free(b.p);
     if (b.bad) return md__fail(m, MD_ERR_NOMEM, "md_checkpoint_write: out of memory");
     if (w.bad) return md__fail(m, MD_ERR_IO, "md_checkpoint_write: the sink refused bytes");
     return MD_OK;
@@ -5421,7 +5502,7 @@ static int md__ck_ids(md__ckl *L, const unsigned char *p, uint64_t len, uint64_t
     for (k = 0; k < n; k++) {
         uint64_t id = md__unle(p + *pos + 4 * k, 4);
         if (id + 2 > (uint64_t)L->t.aNum || (k > 0 && (int)id <= ids[k - 1])) {
-            MD_FREE(ids);
+            md__free(ids);
             return md__ck_bad(L, "GRPS chunk: %s %d: id %llu (entry %llu) out of range or not ascending", what, which,
                               (unsigned long long)id, (unsigned long long)k);
         }
@@ -5484,10 +5565,10 @@ static int md__ck_grps(md__ckl *L, const unsigned char *p, uint64_t len)
         for (k = 1; k < n && strcmp(sorted[k - 1]->name, sorted[k]->name) != 0; k++) {}
         if (k < n) {
             int dup = (int)(sorted[k] - t->groups);
-            MD_FREE(sorted);
+            md__free(sorted);
             return md__ck_bad(L, "GRPS chunk: group name '%s' appears twice", t->groups[dup].name);
         }
-        MD_FREE(sorted);
+        md__free(sorted);
     }
     if (len - pos < 4) return md__ck_bad(L, "GRPS chunk: no force-cut count");
     n = md__unle(p + pos, 4);
@@ -5646,7 +5727,7 @@ static int md__ck_parse(md__ckl *L)
             if (ok) ok = tag[1] == 'O' ? md__ck_modl(L, p, len) : tag[1] == 'A' ? md__ck_mats(L, p, len) :
                          tag[0] == 'C' ? md__ck_crks(L, p, len) : md__ck_grps(L, p, len);
             *seen = 1;
-            MD_FREE(p);
+            md__free(p);
         } else
             ok = md__ckr_skip(&L->r, len); /* a chunk of a later version */
         if (!ok) return md__ck_bad(L, "chunk '%s' unreadable", tag);
@@ -5751,9 +5832,9 @@ static int md__in_sorted(const int *ids, int n, int id)
 static void md__groups_free(md_model *m)
 {
     int g;
-    for (g = 0; g < m->nGroup; g++) MD_FREE(m->groups[g].ids);
-    for (g = 0; g < m->nForceCut; g++) { MD_FREE(m->forceCuts[g].a); MD_FREE(m->forceCuts[g].b); }
-    MD_FREE(m->groups); MD_FREE(m->forceCuts);
+    for (g = 0; g < m->nGroup; g++) md__free(m->groups[g].ids);
+    for (g = 0; g < m->nForceCut; g++) { md__free(m->forceCuts[g].a); md__free(m->forceCuts[g].b); }
+    md__free(m->groups); md__free(m->forceCuts);
     m->groups = NULL; m->forceCuts = NULL;
     m->nGroup = m->capGroup = m->nForceCut = 0;
 }
@@ -5846,8 +5927,8 @@ MD_API md_result md_add_group(md_model *m, const char *name, int n, const int *i
     if (g < 0) {
         if (m->nGroup == m->capGroup) {
             int cap = m->capGroup ? 2 * m->capGroup : 16;
-            md_group *p = (md_group *)MD_REALLOC(m->groups, (size_t)cap * sizeof *p);
-            if (!p) { MD_FREE(copy); return md__fail(m, MD_ERR_NOMEM, "md_add_group: out of memory"); }
+            md_group *p = (md_group *)md__realloc(m->groups, (size_t)cap * sizeof *p);
+            if (!p) { md__free(copy); return md__fail(m, MD_ERR_NOMEM, "md_add_group: out of memory"); }
             m->groups = p;
             m->capGroup = cap;
         }
@@ -5858,7 +5939,7 @@ MD_API md_result md_add_group(md_model *m, const char *name, int n, const int *i
         grp->mat = -1;
     } else {
         grp = &m->groups[g];
-        MD_FREE(grp->ids);
+        md__free(grp->ids);
     }
     grp->ids = copy;
     grp->n = grp->cap = n;
@@ -5875,7 +5956,7 @@ MD_API md_result md_del_group(md_model *m, const char *name)
         return md__fail(m, MD_ERR_STATE, "md_del_group: group '%s' is protected (md_protect_group(m, name, 0) "
                         "lifts it)", name);
     g = (int)(grp - m->groups);
-    MD_FREE(grp->ids);
+    md__free(grp->ids);
     memmove(m->groups + g, m->groups + g + 1, (size_t)(m->nGroup - g - 1) * sizeof *grp);
     m->nGroup--;
     return MD_OK;
@@ -5945,7 +6026,7 @@ static md_result md__group_outer(md_model *m, const char *g, double gap, int bon
     rest = md__complement(m, grp, &n);
     if (!rest) return md__fail(m, MD_ERR_NOMEM, "%s: out of memory", fn);
     r = md__bond_sets(m, grp->n, grp->ids, n, rest, bond ? gap : 0, bond, fn);
-    MD_FREE(rest);
+    md__free(rest);
     return r;
 }
 
@@ -5992,16 +6073,16 @@ MD_API md_result md_remove_group_force(md_model *m, const char *g1, const char *
     c.nA = a->n; c.nB = b->n;
     c.a = (int *)md__alloc((size_t)a->n, sizeof(int));
     c.b = (int *)md__alloc((size_t)b->n, sizeof(int));
-    p = (md_force_cut *)MD_REALLOC(m->forceCuts, (size_t)(m->nForceCut + 1) * sizeof *p);
+    p = (md_force_cut *)md__realloc(m->forceCuts, (size_t)(m->nForceCut + 1) * sizeof *p);
     if (p) m->forceCuts = p;
     if (!c.a || !c.b || !p) {
-        MD_FREE(c.a); MD_FREE(c.b);
+        md__free(c.a); md__free(c.b);
         return md__fail(m, MD_ERR_NOMEM, "md_remove_group_force: out of memory");
     }
     /* first cut their bonds (a bond keeps a slot alive past the search), then
        register the cut and rebuild: the pairs drop out of every row */
     if ((r = md__bond_sets(m, a->n, a->ids, b->n, b->ids, 0, 0, "md_remove_group_force")) != MD_OK) {
-        MD_FREE(c.a); MD_FREE(c.b);
+        md__free(c.a); md__free(c.b);
         return r;
     }
     if (a->n) memcpy(c.a, a->ids, (size_t)a->n * sizeof(int));
@@ -6009,7 +6090,7 @@ MD_API md_result md_remove_group_force(md_model *m, const char *g1, const char *
     m->forceCuts[m->nForceCut++] = c;
     if (m->nBall && (r = md__rebuild(m)) != MD_OK) {
         m->nForceCut--;
-        MD_FREE(c.a); MD_FREE(c.b);
+        md__free(c.a); md__free(c.b);
         m->needRebuild = 1;
         return md__fail(m, r, "md_remove_group_force: out of memory");
     }
@@ -6046,7 +6127,7 @@ MD_API md_result md_move_group(md_model *m, const char *g, double dx, double dy,
     if (!d) return md__fail(m, MD_ERR_NOMEM, "md_move_group: out of memory");
     for (k = 0; k < n; k++) { d[k] = (md_real)dx; d[n + k] = (md_real)dy; d[2 * n + k] = (md_real)dz; }
     r = md__move_ids(m, n, grp->ids, d, "md_move_group");
-    MD_FREE(d);
+    md__free(d);
     return r;
 }
 
@@ -6084,7 +6165,7 @@ MD_API md_result md_rotate_group(md_model *m, const char *g, const char *plane,
         d[(size_t)b * n + k] = (md_real)(c[b] + si * u + co * v - P[b][e]);
     }
     r = md__move_ids(m, n, grp->ids, d, "md_rotate_group");
-    MD_FREE(d);
+    md__free(d);
     return r;
 }
 
@@ -6104,7 +6185,7 @@ MD_API md_result md_group_force(const md_model *m, const char *g, double f[3])
     for (k = 0; k < grp->n; k++) { /* fixed order: same bits for any thread count */
         f[0] += F[grp->ids[k]]; f[1] += F[A + grp->ids[k]]; f[2] += F[2 * A + grp->ids[k]];
     }
-    MD_FREE(F);
+    md__free(F);
     return MD_OK;
 }
 
@@ -6118,14 +6199,14 @@ MD_API md_result md_del_element(md_model *m, int n, const int *ids, int *old2new
     aOld = m->aNum;
     del = (unsigned char *)md__calloc((size_t)aOld, 1);
     o2n = (int *)md__alloc((size_t)aOld, sizeof(int));
-    if (!del || !o2n) { MD_FREE(del); MD_FREE(o2n); return md__fail(m, MD_ERR_NOMEM, "md_del_element: out of memory"); }
+    if (!del || !o2n) { md__free(del); md__free(o2n); return md__fail(m, MD_ERR_NOMEM, "md_del_element: out of memory"); }
     for (e = 0; e < n; e++) del[ids[e]] = 1;
     for (g = 0; g < m->nGroup; g++) {
         const md_group *grp = &m->groups[g];
         if (!grp->protect) continue;
         for (k = 0; k < grp->n; k++)
             if (del[grp->ids[k]]) {
-                MD_FREE(del); MD_FREE(o2n);
+                md__free(del); md__free(o2n);
                 return md__fail(m, MD_ERR_STATE, "md_del_element: element %d is in protected group '%s'; "
                                 "nothing was deleted", grp->ids[k], grp->name);
             }
@@ -6137,7 +6218,7 @@ MD_API md_result md_del_element(md_model *m, int n, const int *ids, int *old2new
     o2n[aOld - 1] = aNew - 1;
     r = md__renumber(m, o2n, mNew, aNew);
     if (r == MD_OK && old2new) memcpy(old2new, o2n, (size_t)aOld * sizeof(int));
-    MD_FREE(del); MD_FREE(o2n);
+    md__free(del); md__free(o2n);
     if (r != MD_OK) return md__fail(m, r, "md_del_element: out of memory");
     md__set_dside(m);
     return MD_OK;
@@ -6162,7 +6243,7 @@ MD_API md_result md_del_group_elements(md_model *m, int n_groups, const char *co
         n += grp->n;
     }
     r = md_del_element(m, n, ids, old2new);
-    MD_FREE(ids);
+    md__free(ids);
     return r;
 }
 
@@ -6190,7 +6271,7 @@ MD_API md_result md_minus_group(md_model *m, const char *g1, const char *g2, dou
     }
     r = md_del_element(m, nd, del, old2new);
     if (r != MD_OK) r = md__fail(m, r, "md_minus_group: %s", m->error);
-    MD_FREE(del);
+    md__free(del);
     return r;
 }
 
@@ -6205,7 +6286,7 @@ MD_API md_result md_group2obj(const md_model *m, const char *g, md_obj *out)
     n = grp->n;
     block = (md_real *)md__alloc(4 * (size_t)n, sizeof(md_real));
     out->groupId = (int *)md__alloc((size_t)n, sizeof(int));
-    if (!block || !out->groupId) { MD_FREE(block); MD_FREE(out->groupId); out->groupId = NULL; return MD_ERR_NOMEM; }
+    if (!block || !out->groupId) { md__free(block); md__free(out->groupId); out->groupId = NULL; return MD_ERR_NOMEM; }
     out->n = n;
     out->x = block; out->y = block + n; out->z = block + 2 * (size_t)n; out->r = block + 3 * (size_t)n;
     for (k = 0; k < n; k++) {
@@ -6219,8 +6300,8 @@ MD_API md_result md_group2obj(const md_model *m, const char *g, md_obj *out)
 MD_API void md_obj_free(md_obj *obj)
 {
     if (!obj) return;
-    MD_FREE(obj->x); /* x heads the one block of x, y, z, r */
-    MD_FREE(obj->groupId);
+    md__free(obj->x); /* x heads the one block of x, y, z, r */
+    md__free(obj->groupId);
     memset(obj, 0, sizeof *obj);
 }
 
@@ -6302,10 +6383,10 @@ static int md__pts_add(md__pts *p, double x, double y, double z, double r, int g
         md_real **f[4];
         f[0] = &p->x; f[1] = &p->y; f[2] = &p->z; f[3] = &p->r;
         for (k = 0; k < 4; k++) {
-            a[k] = (md_real *)MD_REALLOC(*f[k], (size_t)cap * sizeof(md_real));
+            a[k] = (md_real *)md__realloc(*f[k], (size_t)cap * sizeof(md_real));
             if (a[k]) *f[k] = a[k]; else ok = 0;
         }
-        g = (int *)MD_REALLOC(p->gid, (size_t)cap * sizeof(int));
+        g = (int *)md__realloc(p->gid, (size_t)cap * sizeof(int));
         if (g) p->gid = g; else ok = 0;
         if (!ok) return 0;
         p->cap = cap;
@@ -6318,7 +6399,7 @@ static int md__pts_add(md__pts *p, double x, double y, double z, double r, int g
 
 static void md__pts_free(md__pts *p)
 {
-    MD_FREE(p->x); MD_FREE(p->y); MD_FREE(p->z); MD_FREE(p->r); MD_FREE(p->gid);
+    md__free(p->x); md__free(p->y); md__free(p->z); md__free(p->r); md__free(p->gid);
     memset(p, 0, sizeof *p);
 }
 
@@ -6408,7 +6489,7 @@ static md_result md__group_from_gid(md_model *m, const char *name, int gid)
     for (e = 0; e < m->aNum - 1; e++)
         if (m->groupId[e] == gid) ids[n++] = e;
     r = md_add_group(m, name, n, ids);
-    MD_FREE(ids);
+    md__free(ids);
     return r;
 }
 
@@ -6672,7 +6753,7 @@ static md_result md__balance_bonded(md_model *m, double x, int friction, const c
     keep = (md_real *)md__alloc(3 * A, sizeof(md_real));
     if (!keep) return md__fail(m, MD_ERR_NOMEM, "%s: out of memory", fn);
     /* touching = gap <= 1e-9 mean radius: exact lattice contacts survive rounding */
-    if ((r = md_connect_all(m, 1e-9 * m->dSide / m->dSide_rate)) != MD_OK) { MD_FREE(keep); return r; }
+    if ((r = md_connect_all(m, 1e-9 * m->dSide / m->dSide_rate)) != MD_OK) { md__free(keep); return r; }
     if (!(m->dT > 0) || m->dT > dt) m->dT = dt; /* the new stiffness may need a shorter step */
     for (e = 0; e < (int)A; e++) {
         keep[e] = m->aBF[e]; keep[A + e] = m->aFS0[e]; keep[2 * A + e] = m->aMUp[e];
@@ -6681,7 +6762,7 @@ static md_result md__balance_bonded(md_model *m, double x, int friction, const c
     }
     r = md_balance_standard(m, x);
     for (e = 0; e < (int)A; e++) { m->aBF[e] = keep[e]; m->aFS0[e] = keep[A + e]; m->aMUp[e] = keep[2 * A + e]; }
-    MD_FREE(keep);
+    md__free(keep);
     return r;
 }
 
@@ -6834,8 +6915,8 @@ MD_API md_result md_box_load_test(md_model *m, md_box *box, const md_load_desc *
         *out = res;
     }
 done:
-    for (k = 0; k < 6; k++) MD_FREE(set[k]);
-    MD_FREE(eps); MD_FREE(sig); MD_FREE(lat);
+    for (k = 0; k < 6; k++) md__free(set[k]);
+    md__free(eps); md__free(sig); md__free(lat);
     return r;
 }
 
@@ -6897,7 +6978,7 @@ MD_API md_result md_block_test(const md_block_test_desc *t, md_load_result *out,
         for (k = 0; mu && k < m.aNum; k++) { mu[k] = m.aMUp[k]; m.aMUp[k] = 0; }
         if (r == MD_OK) r = md_box_reduce_gravity(&m, &box, 3);
         for (k = 0; mu && k < m.aNum; k++) m.aMUp[k] = mu[k];
-        MD_FREE(mu);
+        md__free(mu);
     }
     for (k = 0; k < m.nGroup && r == MD_OK; k++) r = md_set_group_mat(&m, m.groups[k].name, mat_rock);
     if (r == MD_OK) r = md_group_mat2model(&m);
@@ -7030,7 +7111,7 @@ MD_API md_result md_set_clump(md_model *m, int n, const int *ids)
             m->nFnX[a] = m->nFnY[a] = m->nFnZ[a] = 0;
             if (m->nFsX) m->nFsX[a] = m->nFsY[a] = m->nFsZ[a] = 0;
         }
-    MD_FREE(in);
+    md__free(in);
     m->needPrime = 1;
     return MD_OK;
 }
@@ -7061,7 +7142,7 @@ MD_API md_result md_create_clump(md_model *m, int n, const int *ids, double dist
     order = (int *)md__alloc((size_t)N + 1, sizeof(int));
     mem = (int *)md__alloc(8, sizeof(int));
     if (!in || !used || !order || !mem) {
-        MD_FREE(in); MD_FREE(used); MD_FREE(order); MD_FREE(mem);
+        md__free(in); md__free(used); md__free(order); md__free(mem);
         return md__fail(m, MD_ERR_NOMEM, "md_create_clump: out of memory");
     }
     for (e = 0; e < N; e++) order[e] = e;
@@ -7096,7 +7177,7 @@ MD_API md_result md_create_clump(md_model *m, int n, const int *ids, double dist
         next--;
         count++;
     }
-    MD_FREE(in); MD_FREE(used); MD_FREE(order); MD_FREE(mem);
+    md__free(in); md__free(used); md__free(order); md__free(mem);
     if (n_clumps) *n_clumps = count;
     return MD_OK;
 }
@@ -7107,12 +7188,12 @@ static int md__obj_push(md_obj *o, int *cap, double x, double y, double z, doubl
     if (o->n == *cap) {
         int c = *cap ? 2 * *cap : 256;
         md_real *p[4];
-        int *g = (int *)MD_REALLOC(o->groupId, (size_t)c * sizeof(int)), k;
+        int *g = (int *)md__realloc(o->groupId, (size_t)c * sizeof(int)), k;
         if (g) o->groupId = g;
-        p[0] = (md_real *)MD_REALLOC(o->x, (size_t)c * sizeof(md_real)); if (p[0]) o->x = p[0];
-        p[1] = (md_real *)MD_REALLOC(o->y, (size_t)c * sizeof(md_real)); if (p[1]) o->y = p[1];
-        p[2] = (md_real *)MD_REALLOC(o->z, (size_t)c * sizeof(md_real)); if (p[2]) o->z = p[2];
-        p[3] = (md_real *)MD_REALLOC(o->r, (size_t)c * sizeof(md_real)); if (p[3]) o->r = p[3];
+        p[0] = (md_real *)md__realloc(o->x, (size_t)c * sizeof(md_real)); if (p[0]) o->x = p[0];
+        p[1] = (md_real *)md__realloc(o->y, (size_t)c * sizeof(md_real)); if (p[1]) o->y = p[1];
+        p[2] = (md_real *)md__realloc(o->z, (size_t)c * sizeof(md_real)); if (p[2]) o->z = p[2];
+        p[3] = (md_real *)md__realloc(o->r, (size_t)c * sizeof(md_real)); if (p[3]) o->r = p[3];
         for (k = 0; k < 4; k++) if (!p[k]) return 0;
         if (!g) return 0;
         *cap = c;
@@ -7126,7 +7207,7 @@ static int md__obj_push(md_obj *o, int *cap, double x, double y, double z, doubl
 MD_API void md_dense_free(md_obj *o)
 {
     if (!o) return;
-    MD_FREE(o->x); MD_FREE(o->y); MD_FREE(o->z); MD_FREE(o->r); MD_FREE(o->groupId);
+    md__free(o->x); md__free(o->y); md__free(o->z); md__free(o->r); md__free(o->groupId);
     memset(o, 0, sizeof *o);
 }
 
