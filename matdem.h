@@ -47,7 +47,13 @@
      step (m->rebuild_every_step = 1) or only when needed (all tested in
      tests/t_kernel.c). Heats of a pair and the work of explicit moves on it
      are booked to the element that owns the pair: the lower id, or the
-     active of a pair with a wall.
+     active of a pair with a wall. Inside one md_step(m, n) call, in a model
+     without bonds and explicit moves, the fast kernel writes a pair's
+     normal part (nFn*, cFilter, tFilter) only in the call's last step: the
+     law does not read it, and skipping the writes saves a third of a step's
+     memory traffic. So these hold the last step's values when md_step
+     returns; if it stops early with an error, they may be from an earlier
+     step of the call (the shear springs nFs* are always current).
 
    Memory (tools/bench, block scene, row width 12): about 990 bytes per
      element for the model's own arrays (md_memory_bytes), of which 660 are
@@ -2659,6 +2665,7 @@ typedef struct md__hot {
     unsigned char *rowEvent;
     md_real dSide;
     int mNum, W;
+    int keep_normal;       /* the fast kernel writes nFn, cFilter, tFilter (see md__row_pairs) */
     int law;               /* contact_law (section 17) */
     md_contact_fn fn;      /* its callback for MD_LAW_USER */
     void *user;
@@ -2675,7 +2682,7 @@ MD__INLINE md__hot md__hot_of(md_model *m)
     h.nFsX = m->nFsX; h.nFsY = m->nFsY; h.nFsZ = m->nFsZ;
     h.cFilter = m->cFilter; h.tFilter = m->tFilter; h.bFilter = m->bFilter; h.nBreak = m->nBreak;
     h.fX = m->mAX; h.fY = m->mAY; h.fZ = m->mAZ; h.rowEvent = m->rowEvent;
-    h.dSide = (md_real)m->dSide; h.mNum = m->mNum; h.W = m->nCol;
+    h.dSide = (md_real)m->dSide; h.mNum = m->mNum; h.W = m->nCol; h.keep_normal = 1;
     h.law = m->contact_law; h.fn = m->contact_fn; h.user = m->contact_user;
     return h;
 }
@@ -2846,9 +2853,10 @@ MD__INLINE uint64_t md__real_bits(md_real x)
     return u;
 }
 
-MD__INLINE int md__slot_idle(const md__hot *h, size_t a, const int SHEAR)
+MD__INLINE int md__slot_idle(const md__hot *h, size_t a, const int SHEAR, const int NORMAL)
 {
-    uint64_t u = md__real_bits(h->nFnX[a]) | md__real_bits(h->nFnY[a]) | md__real_bits(h->nFnZ[a]);
+    uint64_t u = 0;
+    if (NORMAL) u |= md__real_bits(h->nFnX[a]) | md__real_bits(h->nFnY[a]) | md__real_bits(h->nFnZ[a]);
     if (SHEAR) u |= md__real_bits(h->nFsX[a]) | md__real_bits(h->nFsY[a]) | md__real_bits(h->nFsZ[a]);
     return (u << 1) == 0;
 }
@@ -2856,12 +2864,14 @@ MD__INLINE int md__slot_idle(const md__hot *h, size_t a, const int SHEAR)
 /* store the new state in slot a, as seen from the row element (sg = 1) or
    from the neighbour (sg = -1: the mirror slot; negation is exact) */
 MD__INLINE void md__slot_store(const md__hot *h, size_t a, const md__slot_new *o, const md_real sg,
-                               const int BOND, const int SHEAR)
+                               const int BOND, const int SHEAR, const int NORMAL)
 {
-    h->nFnX[a] = sg * (o->Fn * o->nx); h->nFnY[a] = sg * (o->Fn * o->ny); h->nFnZ[a] = sg * (o->Fn * o->nz);
+    if (NORMAL) {
+        h->nFnX[a] = sg * (o->Fn * o->nx); h->nFnY[a] = sg * (o->Fn * o->ny); h->nFnZ[a] = sg * (o->Fn * o->nz);
+        h->cFilter[a] = (unsigned char)(o->Fn < 0);
+        h->tFilter[a] = (unsigned char)(o->bonded && o->Fn > 0);
+    }
     if (SHEAR) { h->nFsX[a] = sg * o->tx; h->nFsY[a] = sg * o->ty; h->nFsZ[a] = sg * o->tz; }
-    h->cFilter[a] = (unsigned char)(o->Fn < 0);
-    h->tFilter[a] = (unsigned char)(o->bonded && o->Fn > 0);
     if (BOND) {
         h->bFilter[a] = (unsigned char)o->bonded;
         if (o->brk && sg > 0) h->nBreak[a] = (unsigned char)o->brk; /* logged from this row */
@@ -2883,7 +2893,7 @@ MD__INLINE void md__row_ref(const md__hot *h, int i, md__row_acc *acc,
         md__slot_new o;
         if (j > i) md__law(h, &me, a, 1, &o, acc, BOND, SHEAR, CLUMP, MOVED);
         else md__law(h, &me, a, 0, &o, acc, BOND, SHEAR, CLUMP, MOVED);
-        md__slot_store(h, a, &o, 1, BOND, SHEAR);
+        md__slot_store(h, a, &o, 1, BOND, SHEAR, 1);
         acc->fx += o.Fn * o.nx + o.tx;
         acc->fy += o.Fn * o.ny + o.ty;
         acc->fz += o.Fn * o.nz + o.tz;
@@ -2917,32 +2927,43 @@ MD__INLINE int md__direct(const md__hot *h, int j, int k0, int k1)
    of direct rows are written once per md_step call (md__mirror_sync); a
    breaking bond clears its mirror's bFilter at once, since a rebuild reads
    it. No two rows write the same slot or sum. A slot that stays without
-   force (a gap, before and after) writes nothing and adds nothing. */
+   force (a gap, before and after) writes nothing and adds nothing.
+   The normal part of the state (nFn, cFilter, tFilter) is not an input of
+   the next step's law unless bonds (break heat) or explicit moves (their
+   work) are present, so otherwise it is written only when h->keep_normal:
+   on the last step of an md_step call. That saves a third of the memory
+   traffic of a step; the shear springs are written every step. */
 MD__INLINE void md__row_pairs(const md__hot *h, int i, int k0, int k1, md__row_acc *acc,
                               const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
 {
     const int W = h->W;
     const size_t base = (size_t)i * W;
     const md__self me = md__self_of(h, i);
+    /* a row summed after the barrier (not direct) reads all of its slots */
+    const int normal = BOND || MOVED || h->keep_normal || !md__direct(h, i, k0, k1);
     int s;
     memset(acc, 0, sizeof *acc);
     acc->fx = h->fX[i]; acc->fy = h->fY[i]; acc->fz = h->fZ[i];
     for (s = md__lower_bound(h->nBall + base, W, i); s < W; s++) {
         const size_t a = base + s;
         const int j = h->nBall[a];
+        const int direct = j >= h->mNum || md__direct(h, j, k0, k1); /* a wall: nothing to send */
+        const int nrm = normal || !direct; /* the mirror is summed: both halves now */
         md__slot_new o;
         md_real cx, cy, cz;
-        if (!md__law(h, &me, a, 1, &o, acc, BOND, SHEAR, CLUMP, MOVED) && md__slot_idle(h, a, SHEAR)) continue;
-        md__slot_store(h, a, &o, 1, BOND, SHEAR);
+        if (!md__law(h, &me, a, 1, &o, acc, BOND, SHEAR, CLUMP, MOVED) &&
+            (nrm ? md__slot_idle(h, a, SHEAR, 1) : md__slot_idle(h, a, SHEAR, 0)))
+            continue;
+        if (nrm) md__slot_store(h, a, &o, 1, BOND, SHEAR, 1);
+        else md__slot_store(h, a, &o, 1, BOND, SHEAR, 0);
         cx = o.Fn * o.nx + o.tx; cy = o.Fn * o.ny + o.ty; cz = o.Fn * o.nz + o.tz;
         acc->fx += cx; acc->fy += cy; acc->fz += cz;
         if (j < h->mNum) {
-            const int direct = md__direct(h, j, k0, k1);
             if (direct) { h->fX[j] -= cx; h->fY[j] -= cy; h->fZ[j] -= cz; }
             if (!direct || (BOND && o.brk)) {
                 const size_t jb = (size_t)j * W;
                 const int t = h->nMirror ? h->nMirror[a] : md__lower_bound(h->nBall + jb, W, i);
-                md__slot_store(h, jb + t, &o, -1, BOND, SHEAR);
+                md__slot_store(h, jb + t, &o, -1, BOND, SHEAR, 1);
             }
             if (BOND && o.brk) md__mark_event(h->rowEvent, j); /* j waits for the crack log too */
         }
@@ -3144,11 +3165,12 @@ MD__INLINE int md__ref_row(md_model *m, int i, const int damp,
         } else {                                                                             \
             MD__OMP_PARALLEL_SUM(events)                                                     \
             {                                                                                \
-                const md__hot h = md__hot_of(m); /* per thread: a local, never aliased */    \
+                md__hot h = md__hot_of(m); /* per thread: a local, never aliased */          \
                 const int T = md__team_size(), t = md__thread_id();                          \
                 const int k0 = (int)((int64_t)h.mNum * t / T);                               \
                 const int k1 = (int)((int64_t)h.mNum * (t + 1) / T);                         \
                 md_real d2 = 0;                                                              \
+                h.keep_normal = !advance;                                                    \
                 events += md__fast_own(m, &h, k0, k1, damp, advance, &d2, B, S, C, M);       \
                 MD__OMP_BARRIER                                                              \
                 md__fast_waiting(m, &h, k0, k1, damp, advance, &d2, S);                      \
@@ -3418,6 +3440,10 @@ MD_API md_result md_step(md_model *m, int64_t n)
         if (maxd2 >= MD__WATCH_FLAG && (r = md__watch(m)) != MD_OK) break;
         if (m->watchdog && m->step - m->dtChecked >= 1000 && (r = md__check_dt(m)) != MD_OK) break;
         if (m->rebuild_every_step || 4 * maxd2 > (md_real)(m->dSide * m->dSide)) {
+            /* both halves of every pair as they are now: a rebuild keeps
+               each row's slots, and may turn a row whose mirrors were left
+               for md__mirror_sync into one that sums them */
+            if (!m->reference_kernel) md__mirror_sync(m);
             if ((r = md__rebuild(m)) != MD_OK) {
                 r = md__fail(m, r, "md_step: rebuilding nBall: %s%s", md_result_string(r),
                              r == MD_ERR_UNSTABLE ? " (an element is not finite)" : "");

@@ -108,8 +108,9 @@ static int tk_mirrors_exact(const md_model *m)
             if (t < 0) return 0;
             b = (size_t)j * m->nCol + t;
             if (m->nFnX[a] != -m->nFnX[b] || m->nFnY[a] != -m->nFnY[b] || m->nFnZ[a] != -m->nFnZ[b]) return 0;
-            if (m->nFsX[a] != -m->nFsX[b] || m->nFsY[a] != -m->nFsY[b] || m->nFsZ[a] != -m->nFsZ[b]) return 0;
-            if (m->bFilter[a] != m->bFilter[b] || m->cFilter[a] != m->cFilter[b]) return 0;
+            if (m->nFsX && (m->nFsX[a] != -m->nFsX[b] || m->nFsY[a] != -m->nFsY[b] || m->nFsZ[a] != -m->nFsZ[b]))
+                return 0;
+            if ((m->bFilter && m->bFilter[a] != m->bFilter[b]) || m->cFilter[a] != m->cFilter[b]) return 0;
         }
     return 1;
 }
@@ -257,6 +258,100 @@ static void test_bar_breaks(void)
     md_model_free(&m);
 }
 
+/* The unbonded variant, big enough that two threads really split the rows
+   (MD__OMP_MIN_ROWS), so rows next to the other block sum their mirror
+   slots: 12 x 12 x 10 loose balls of radius ratio 2 on a jittered lattice,
+   thrown at a floor of walls and at each other (random velocities), with
+   friction and no bonds or explicit moves. Contacts close, slide and open,
+   and nBall is rebuilt inside md_step calls of 50 steps. In this variant the
+   fast kernel writes the normal part of a slot only in the last step of a
+   call, so the slot arrays are compared too. */
+static int tk_loose(md_model *m)
+{
+    enum { NX = 12, NZ = 10, NF = 14 };
+    const double R = 0.005, sp = 2.6 * R;
+    static md_real X[NX * NX * NZ], Y[NX * NX * NZ], Z[NX * NX * NZ], Rr[NX * NX * NZ];
+    md_obj o;
+    md_material soft;
+    md_model_desc desc = md_default_model_desc();
+    unsigned seed = 7;
+    int i, j, k, n = 0, mat;
+    double u[6];
+    desc.gravity = 9.8;
+    md_material_init(&soft, "soft", 1e7, 0.2, 1e4, 1e5, 0.6, 2600, 0.01); /* dT 10x the rock's */
+    if (md_model_init(m, &desc) != MD_OK || md_add_material(m, &soft, &mat) != MD_OK) return 1;
+    for (i = 0; i < NF; i++)
+        for (j = 0; j < NF; j++) { X[n] = (i - 1) * 2 * R; Y[n] = (j - 1) * 2 * R; Z[n] = -R; Rr[n] = R; n++; }
+    o.n = n; o.x = X; o.y = Y; o.z = Z; o.r = Rr; o.groupId = NULL;
+    if (md_add_elements(m, &o, mat, MD_WALL, NULL) != MD_OK) return 1;
+    n = 0;
+    for (k = 0; k < NZ; k++)
+        for (j = 0; j < NX; j++)
+            for (i = 0; i < NX; i++) {
+                int q;
+                for (q = 0; q < 4; q++) { seed = seed * 1664525u + 1013904223u; u[q] = (seed >> 8) / 16777216.0; }
+                Rr[n] = R * (0.6 + 0.6 * u[0]);
+                X[n] = i * sp + 0.1 * R * u[1]; Y[n] = j * sp + 0.1 * R * u[2]; Z[n] = 1.5 * R + k * sp + 0.1 * R * u[3];
+                n++;
+            }
+    o.n = n;
+    if (md_add_elements(m, &o, mat, MD_MODEL, NULL) != MD_OK) return 1;
+    if (md_set_standard_dt(m) != MD_OK) return 1;
+    for (i = 0; i < m->mNum; i++) {
+        for (k = 0; k < 3; k++) { seed = seed * 1664525u + 1013904223u; u[k] = (seed >> 8) / 16777216.0 - 0.5; }
+        m->mVX[i] = 2 * u[0]; m->mVY[i] = 2 * u[1]; m->mVZ[i] = -1 + 2 * u[2];
+    }
+    return 0;
+}
+
+/* the slot arrays of the unbonded variant, value for value (a mirror slot
+   may hold -0 where the reference kernel wrote +0) */
+static int tk_same_slots(const md_model *a, const md_model *b)
+{
+    size_t n = (size_t)a->mNum * a->nCol, s;
+    if (a->nCol != b->nCol || memcmp(a->nBall, b->nBall, n * sizeof(int))) return 0;
+    if (memcmp(a->cFilter, b->cFilter, n) || memcmp(a->tFilter, b->tFilter, n)) return 0;
+    for (s = 0; s < n; s++)
+        if (a->nFnX[s] != b->nFnX[s] || a->nFnY[s] != b->nFnY[s] || a->nFnZ[s] != b->nFnZ[s] ||
+            a->nFsX[s] != b->nFsX[s] || a->nFsY[s] != b->nFsY[s] || a->nFsZ[s] != b->nFsZ[s])
+            return 0;
+    return 1;
+}
+
+static void test_loose_variant(void)
+{
+    md_model f, r;
+    md_energies e;
+    int s, contacts = 0;
+    TEST("no bonds, no moves: fast (1 and 2 threads) = reference, slots included");
+    CHECK(tk_loose(&f) == 0 && tk_loose(&r) == 0, "build: %s", f.error);
+    r.reference_kernel = 1;
+    CHECK(f.mNum >= 1024, "%d actives: too few for two blocks", f.mNum);
+    for (s = 0; s < 16; s++) CHECK(md_step(&f, 50) == MD_OK && md_step(&r, 50) == MD_OK, "step: %s", f.error);
+    md_energy(&f, &e);
+    for (s = 0; s < f.mNum * f.nCol; s++) contacts += f.cFilter[s];
+    /* the scene must do what it claims: rebuilds inside calls, contacts now,
+       sliding */
+    CHECK(f.nRebuild > 2 && contacts > 50 && e.heat[MD_HEAT_FRICTION] > 0, "rebuilds %d, contact slots %d, heat %g",
+          f.nRebuild, contacts, e.heat[MD_HEAT_FRICTION]);
+    CHECK(tk_same(&f, &r) && tk_same_slots(&f, &r), "fast and reference differ");
+    CHECK(tk_mirrors_exact(&f), "a slot and its mirror are not exact opposites");
+#ifdef _OPENMP
+    {
+        md_model t;
+        int before = omp_get_max_threads();
+        omp_set_num_threads(2);
+        CHECK(tk_loose(&t) == 0, "build");
+        for (s = 0; s < 16; s++) CHECK(md_step(&t, 50) == MD_OK, "step, 2 threads: %s", t.error);
+        omp_set_num_threads(before);
+        CHECK(tk_same(&f, &t) && tk_same_slots(&f, &t), "1 and 2 threads differ");
+        md_model_free(&t);
+    }
+#endif
+    md_model_free(&f);
+    md_model_free(&r);
+}
+
 static void run_kernel_tests(void)
 {
     printf("kernel\n");
@@ -265,4 +360,5 @@ static void run_kernel_tests(void)
     test_threads_same_bits();
     test_rebuild_every_step();
     test_bar_breaks();
+    test_loose_variant();
 }
