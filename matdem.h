@@ -2917,7 +2917,7 @@ MD__INLINE void md__mark_event(unsigned char *rowEvent, int j)
    slots after the barrier, and its pairs write its mirror slots at once. */
 MD__INLINE int md__direct(const md__hot *h, int j, int k0, int k1)
 {
-    return j < k1 && h->nBall[(size_t)j * h->W] >= k0;
+    return j < k1 && (k0 == 0 || h->nBall[(size_t)j * h->W] >= k0); /* the first block: no need to look */
 }
 
 /* Fast kernel: the pairs row i owns (its slots with j > i, a suffix of the
