@@ -1,5 +1,5 @@
 /* tools/bench: element-steps per second and peak memory of named scenes.
-   Scenes:
+   Scenes (tools/block_scene.h):
      block   the shared FCC block on a floor (../shared/bench/README.md): 4 NX^3
              spheres d = 0.01 m, rho 2650, pair kn = ks = 2e5 N/m (element 4e5),
              friction 0.5, no bonds, no damping, g = 9.81, dt = 1e-5. The floor
@@ -7,16 +7,22 @@
              centre z = -0.01), so every bottom sphere touches the plane
              z = -0.005 as in the peers' wall/gran zplane.
      bonded  the block bonded (md_connect_all), the top layer pressed with a
-             platen body force of 1e3 x its weight (tools/block_scene.h)
+             platen body force of 1e3 x its weight: uniaxial compression
      pile    a random polydisperse pile (radius ratio 2.3) falling onto the
              floor with damping and friction, about 4 NX^3 elements
-   Usage: bench [--scene block|bonded|pile] [--nx 20] [--threads 1] [--steps 1000]
+     slope   about 4 NX^3 elements in irregular clumps of 2..8 sliding down
+             a 30 degree plane of walls (bonds, shear, clump overlaps)
+   Usage: bench [--scene S[,S...]|all] [--nx 20] [--threads T[,T...]] [--steps 1000]
                 [--repeat 3] [--csv] [--law linear|hertz|user]
    --law picks the normal contact law: the built-in linear one (default),
    Hertz, or the linear law written as a user callback (the cost of the
    callback interface itself).
    The figure is the median over --repeat runs of the stepping loop only
-   (setup excluded). Peak memory is the process's peak resident set. */
+   (setup excluded). Peak memory is the process's peak resident set. With
+   one scene and one thread count the run is in this process; with lists
+   (e.g. --scene all --threads 1,2, the thread sweep) each configuration
+   runs in its own process (its own peak memory), then a table follows, and
+   with --csv the CSV rows of all of them. */
 #define MATDEM_IMPLEMENTATION
 #include "matdem.h"
 #include <stdio.h>
@@ -58,65 +64,144 @@ static int cmp_double(const void *a, const void *b)
     return x < y ? -1 : x > y;
 }
 
-int main(int argc, char **argv)
+static const char *const SCENES[] = {"block", "bonded", "pile", "slope"};
+enum { NSCENES = 4 };
+
+static int build_scene(md_model *m, const char *scene, int nx)
 {
-    const char *scene = "block", *law = "linear";
-    int nx = 20, threads = 1, repeat = 3, csv = 0, a, r;
-    long steps = 1000;
-    double sec[32];
-    for (a = 1; a < argc; a++) {
-        if (!strcmp(argv[a], "--scene") && a + 1 < argc) scene = argv[++a];
-        else if (!strcmp(argv[a], "--nx") && a + 1 < argc) nx = atoi(argv[++a]);
-        else if (!strcmp(argv[a], "--threads") && a + 1 < argc) threads = atoi(argv[++a]);
-        else if (!strcmp(argv[a], "--steps") && a + 1 < argc) steps = atol(argv[++a]);
-        else if (!strcmp(argv[a], "--repeat") && a + 1 < argc) repeat = atoi(argv[++a]);
-        else if (!strcmp(argv[a], "--csv")) csv = 1;
-        else if (!strcmp(argv[a], "--law") && a + 1 < argc) law = argv[++a];
-        else { fprintf(stderr, "usage: bench [--scene block|bonded|pile] [--nx N] [--threads T] [--steps S] [--repeat K] [--law linear|hertz|user] [--csv]\n"); return 2; }
-    }
-    if (repeat < 1) repeat = 1;
-    if (repeat > 32) repeat = 32;
-    if (strcmp(law, "linear") && strcmp(law, "hertz") && strcmp(law, "user")) {
-        fprintf(stderr, "bench: unknown law '%s' (linear, hertz, user)\n", law);
-        return 2;
-    }
-    if (strcmp(scene, "block") && strcmp(scene, "bonded") && strcmp(scene, "pile")) {
-        fprintf(stderr, "bench: unknown scene '%s' (block, bonded, pile)\n", scene);
-        return 2;
-    }
+    if (!strcmp(scene, "block")) return build_block(m, nx, 1, 1);
+    if (!strcmp(scene, "bonded")) return build_bonded(m, nx);
+    if (!strcmp(scene, "pile")) return build_pile(m, nx);
+    return build_slope(m, nx);
+}
+
+/* one configuration in this process: median of repeat runs, one output line */
+static int run_one(const char *scene, const char *law, int nx, int threads, long steps, int repeat, int csv)
+{
+    double sec[32], t, med;
+    md_model m;
+    int r;
 #ifdef _OPENMP
     omp_set_num_threads(threads);
 #else
     threads = 1;
 #endif
     if (csv) printf("scene,elements,threads,steps,seconds,element_steps_per_s,peak_rss_bytes,model_bytes,law\n");
-    {
-        md_model m;
-        double t, med;
-        for (r = 0; r < repeat; r++) {
-            if (!strcmp(scene, "block") ? build_block(&m, nx, 1, 1)
-                : !strcmp(scene, "bonded") ? build_bonded(&m, nx) : build_pile(&m, nx)) { fprintf(stderr, "bench: could not build the scene: %s\n", m.error); return 1; }
-            if (!strcmp(law, "hertz")) md_set_contact_law(&m, MD_LAW_HERTZ, NULL, NULL);
-            if (!strcmp(law, "user")) md_set_contact_law(&m, MD_LAW_USER, linear_fn, NULL);
-            t = now();
-            if (md_step(&m, steps) != MD_OK) { fprintf(stderr, "bench: %s\n", m.error); return 1; }
-            sec[r] = now() - t;
-            if (r == repeat - 1) {
-                qsort(sec, (size_t)repeat, sizeof sec[0], cmp_double);
-                med = sec[repeat / 2];
-                if (csv)
-                    printf("%s,%d,%d,%ld,%.4f,%.4e,%ld,%lu,%s\n", scene, m.mNum, threads, steps, med,
-                           (double)m.mNum * steps / med, peak_rss_bytes(), (unsigned long)md_memory_bytes(&m), law);
-                else
-                    printf("%-6s elements %d threads %d steps %ld: %.3f s, %.3e element-steps/s, "
-                           "peak RSS %.1f MiB (%.0f B/element), model %.0f B/element, row width %d, rebuilds %d, "
-                           "law %s\n",
-                           scene, m.mNum, threads, steps, med, (double)m.mNum * steps / med,
-                           peak_rss_bytes() / 1048576.0, (double)peak_rss_bytes() / m.mNum,
-                           (double)md_memory_bytes(&m) / m.mNum, m.nCol, m.nRebuild, law);
-            }
-            md_model_free(&m);
+    for (r = 0; r < repeat; r++) {
+        if (build_scene(&m, scene, nx)) { fprintf(stderr, "bench: could not build the scene: %s\n", m.error); return 1; }
+        if (!strcmp(law, "hertz")) md_set_contact_law(&m, MD_LAW_HERTZ, NULL, NULL);
+        if (!strcmp(law, "user")) md_set_contact_law(&m, MD_LAW_USER, linear_fn, NULL);
+        t = now();
+        if (md_step(&m, steps) != MD_OK) { fprintf(stderr, "bench: %s\n", m.error); return 1; }
+        sec[r] = now() - t;
+        if (r == repeat - 1) {
+            qsort(sec, (size_t)repeat, sizeof sec[0], cmp_double);
+            med = sec[repeat / 2];
+            if (csv)
+                printf("%s,%d,%d,%ld,%.4f,%.4e,%ld,%lu,%s\n", scene, m.mNum, threads, steps, med,
+                       (double)m.mNum * steps / med, peak_rss_bytes(), (unsigned long)md_memory_bytes(&m), law);
+            else
+                printf("%-6s elements %d threads %d steps %ld: %.3f s, %.3e element-steps/s, "
+                       "peak RSS %.1f MiB (%.0f B/element), model %.0f B/element, row width %d, rebuilds %d, "
+                       "law %s\n",
+                       scene, m.mNum, threads, steps, med, (double)m.mNum * steps / med,
+                       peak_rss_bytes() / 1048576.0, (double)peak_rss_bytes() / m.mNum,
+                       (double)md_memory_bytes(&m) / m.mNum, m.nCol, m.nRebuild, law);
         }
+        md_model_free(&m);
     }
     return 0;
+}
+
+/* split a comma list into at most max entries; returns the count */
+static int split_list(char *s, char **out, int max)
+{
+    int n = 0;
+    char *p = strtok(s, ",");
+    while (p && n < max) { out[n++] = p; p = strtok(NULL, ","); }
+    return n;
+}
+
+int main(int argc, char **argv)
+{
+    char scene_arg[256] = "block", thread_arg[64] = "1";
+    const char *law = "linear";
+    char *scenes[8], *tlist[8];
+    int nx = 20, repeat = 3, csv = 0, a, ns, nt, si, ti, k;
+    long steps = 1000;
+    for (a = 1; a < argc; a++) {
+        if (!strcmp(argv[a], "--scene") && a + 1 < argc) snprintf(scene_arg, sizeof scene_arg, "%s", argv[++a]);
+        else if (!strcmp(argv[a], "--nx") && a + 1 < argc) nx = atoi(argv[++a]);
+        else if (!strcmp(argv[a], "--threads") && a + 1 < argc) snprintf(thread_arg, sizeof thread_arg, "%s", argv[++a]);
+        else if (!strcmp(argv[a], "--steps") && a + 1 < argc) steps = atol(argv[++a]);
+        else if (!strcmp(argv[a], "--repeat") && a + 1 < argc) repeat = atoi(argv[++a]);
+        else if (!strcmp(argv[a], "--csv")) csv = 1;
+        else if (!strcmp(argv[a], "--law") && a + 1 < argc) law = argv[++a];
+        else {
+            fprintf(stderr, "usage: bench [--scene block|bonded|pile|slope[,...]|all] [--nx N] [--threads T[,T...]] "
+                            "[--steps S] [--repeat K] [--law linear|hertz|user] [--csv]\n");
+            return 2;
+        }
+    }
+    if (repeat < 1) repeat = 1;
+    if (repeat > 32) repeat = 32;
+    if (nx < 2 || steps < 1) { fprintf(stderr, "bench: --nx must be >= 2 and --steps >= 1\n"); return 2; }
+    if (strcmp(law, "linear") && strcmp(law, "hertz") && strcmp(law, "user")) {
+        fprintf(stderr, "bench: unknown law '%s' (linear, hertz, user)\n", law);
+        return 2;
+    }
+    if (!strcmp(scene_arg, "all")) {
+        for (ns = 0; ns < NSCENES; ns++) scenes[ns] = (char *)SCENES[ns];
+    } else
+        ns = split_list(scene_arg, scenes, 8);
+    nt = split_list(thread_arg, tlist, 8);
+    for (si = 0; si < ns; si++) {
+        for (k = 0; k < NSCENES && strcmp(scenes[si], SCENES[k]); k++) {}
+        if (k == NSCENES) { fprintf(stderr, "bench: unknown scene '%s' (block, bonded, pile, slope, all)\n", scenes[si]); return 2; }
+    }
+    for (ti = 0; ti < nt; ti++)
+        if (atoi(tlist[ti]) < 1) { fprintf(stderr, "bench: bad thread count '%s'\n", tlist[ti]); return 2; }
+    if (ns == 1 && nt == 1) return run_one(scenes[0], law, nx, atoi(tlist[0]), steps, repeat, csv);
+
+    /* the sweep: every configuration in a process of its own */
+    {
+        struct { char csv[512]; int elements; double rate; long rss; unsigned long model; } run[64];
+        char cmd[1024];
+        int nrun = 0;
+        for (si = 0; si < ns; si++)
+            for (ti = 0; ti < nt; ti++) {
+                FILE *p;
+                char buf[512], name[64], lw[32];
+                int th, got = 0;
+                long st;
+                double sec;
+                snprintf(cmd, sizeof cmd, "'%s' --scene %s --threads %s --nx %d --steps %ld --repeat %d --law %s --csv",
+                         argv[0], scenes[si], tlist[ti], nx, steps, repeat, law);
+                if (!(p = popen(cmd, "r"))) { fprintf(stderr, "bench: cannot run %s\n", cmd); return 1; }
+                while (fgets(buf, sizeof buf, p))
+                    if (strncmp(buf, "scene,", 6) &&
+                        sscanf(buf, "%63[^,],%d,%d,%ld,%lf,%lf,%ld,%lu,%31s", name, &run[nrun].elements, &th, &st, &sec,
+                               &run[nrun].rate, &run[nrun].rss, &run[nrun].model, lw) == 9) {
+                        snprintf(run[nrun].csv, sizeof run[nrun].csv, "%s", buf);
+                        got = 1;
+                    }
+                if (pclose(p) != 0 || !got) { fprintf(stderr, "bench: %s failed\n", cmd); return 1; }
+                nrun++;
+            }
+        if (csv) {
+            printf("scene,elements,threads,steps,seconds,element_steps_per_s,peak_rss_bytes,model_bytes,law\n");
+            for (k = 0; k < nrun; k++) fputs(run[k].csv, stdout);
+            return 0;
+        }
+        printf("NX %d, %ld steps, median of %d runs, law %s\n\n", nx, steps, repeat, law);
+        printf("| scene | elements | threads | element-steps/s | vs %s thread(s) | peak RSS B/element | model B/element |\n",
+               tlist[0]);
+        printf("|---|---|---|---|---|---|---|\n");
+        for (si = 0, k = 0; si < ns; si++)
+            for (ti = 0; ti < nt; ti++, k++)
+                printf("| %s | %d | %s | %.3g | %.2f | %.0f | %.0f |\n", scenes[si], run[k].elements, tlist[ti],
+                       run[k].rate, run[k].rate / run[si * nt].rate, (double)run[k].rss / run[k].elements,
+                       (double)run[k].model / run[k].elements);
+        return 0;
+    }
 }

@@ -128,4 +128,55 @@ static inline int build_pile(md_model *m, int NX)
     return md_set_nearby_ball(m) != MD_OK;
 }
 
+/* A clump slope: about 4 NX^3 elements (a 2NX x NX x 2NX jittered lattice,
+   radii 0.8 .. 1 of 0.005 m) made into irregular clumps of 2..8 elements
+   (md_create_clump, md_set_clump), on a plane of wall elements tilted 30
+   degrees, sliding down it under gravity with friction, no damping;
+   standard dT. The kernel runs its clump variant: bonds, shear springs and
+   clump overlaps. 0 on success. */
+static inline int build_slope(md_model *m, int NX)
+{
+    const double R = 0.005, rho = 2650;
+    const int nx = 2 * NX, ny = NX, nz = 2 * NX, n = nx * ny * nz;
+    double plate[3];
+    unsigned seed = 4242;
+    int i, j, k, e = 0, mat;
+    md_model_desc d = md_default_model_desc();
+    md_material soft;
+    md_obj o, w;
+    md_real *buf = (md_real *)malloc(sizeof(md_real) * 4 * (size_t)n);
+    if (!buf) return 1;
+    o.x = buf; o.y = buf + n; o.z = buf + 2 * n; o.r = buf + 3 * n; o.groupId = NULL; o.n = n;
+    for (k = 0; k < nz; k++)
+        for (j = 0; j < ny; j++)
+            for (i = 0; i < nx; i++, e++) {
+                double u[4];
+                int q;
+                for (q = 0; q < 4; q++) { seed = seed * 1664525u + 1013904223u; u[q] = (seed >> 8) / 16777216.0; }
+                o.r[e] = (md_real)(R * (0.8 + 0.2 * u[0]));
+                o.x[e] = (md_real)(2 * R * (i + 2) + 0.1 * R * (u[1] - 0.5));
+                o.y[e] = (md_real)(2 * R * (j + 1) + 0.1 * R * (u[2] - 0.5));
+                o.z[e] = (md_real)(2.05 * R + 2 * R * k + 0.1 * R * (u[3] - 0.5));
+            }
+    /* the plane (MatDEM's denseModel plate at Rrate 0.8) under the packing
+       and as far again down the slope, then both turned about Y */
+    plate[0] = 2 * R * (2 * nx + 4); plate[1] = 2 * R * (ny + 2); plate[2] = 0;
+    d.gravity = 9.81;
+    d.damping_rate = 0;
+    if (md_model_init(m, &d) != MD_OK) { free(buf); return 1; }
+    md_material_init(&soft, "soft rock", 1e8, 0.2, 1e5, 1e6, 0.6, rho, 2 * R);
+    if (md_add_material(m, &soft, &mat) != MD_OK || md_dense_model(0.8, R, MD_SHAPE_BOX, plate, &w) != MD_OK) {
+        free(buf);
+        return 1;
+    }
+    md_obj_rotate(&w, 'y', 30);
+    md_obj_rotate(&o, 'y', 30);
+    k = md_add_elements(m, &w, mat, MD_WALL, NULL) || md_add_elements(m, &o, mat, MD_MODEL, NULL);
+    md_dense_free(&w);
+    free(buf);
+    if (k) return 1;
+    if (md_create_clump(m, 0, NULL, 0.5, 7u, NULL) || md_set_clump(m, 0, NULL) || md_set_standard_dt(m)) return 1;
+    return 0;
+}
+
 #endif
