@@ -1220,8 +1220,8 @@ static md_real md__minr(md_real a, md_real b) { return a < b ? a : b; }
    (a counter per thread picks it). Without that, every array of a model
    starts at the same page offset (the allocator maps large blocks page by
    page), element i of the 30-odd arrays the kernel reads falls in one L1
-   cache set, and the set thrashes: measured 13 % of the block bench. The
-   addresses never change a result. */
+   cache set, and the set thrashes (cachegrind: twice the L1 misses on the
+   block bench). The addresses never change a result. */
 #if defined(_MSC_VER)
 #define MD__TLS __declspec(thread)
 #elif defined(__GNUC__) || defined(__clang__)

@@ -20,9 +20,9 @@
    The figure is the median over --repeat runs of the stepping loop only
    (setup excluded). Peak memory is the process's peak resident set. With
    one scene and one thread count the run is in this process; with lists
-   (e.g. --scene all --threads 1,2, the thread sweep) each configuration
-   runs in its own process (its own peak memory), then a table follows, and
-   with --csv the CSV rows of all of them. */
+   (e.g. --scene all --threads 1,2, the thread sweep) each run is a process
+   of its own (its own peak memory), the configurations taken in turn for
+   --repeat rounds; then a table of the medians, or with --csv their rows. */
 #define MATDEM_IMPLEMENTATION
 #include "matdem.h"
 #include <stdio.h>
@@ -163,45 +163,54 @@ int main(int argc, char **argv)
         if (atoi(tlist[ti]) < 1) { fprintf(stderr, "bench: bad thread count '%s'\n", tlist[ti]); return 2; }
     if (ns == 1 && nt == 1) return run_one(scenes[0], law, nx, atoi(tlist[0]), steps, repeat, csv);
 
-    /* the sweep: every configuration in a process of its own */
+    /* The sweep: every configuration in a process of its own, one run at a
+       time, taking the configurations in turn for --repeat rounds, so load
+       from elsewhere falls on all of them alike; the median per configuration. */
     {
-        struct { char csv[512]; int elements; double rate; long rss; unsigned long model; } run[64];
+        struct { char csv[512]; int elements; double rate[32]; long rss; unsigned long model; } run[64];
         char cmd[1024];
-        int nrun = 0;
-        for (si = 0; si < ns; si++)
-            for (ti = 0; ti < nt; ti++) {
+        const int nrun = ns * nt;
+        int r;
+        if (nrun > 64) { fprintf(stderr, "bench: at most 64 configurations\n"); return 2; }
+        for (r = 0; r < repeat; r++)
+            for (k = 0; k < nrun; k++) {
                 FILE *p;
                 char buf[512], name[64], lw[32];
                 int th, got = 0;
                 long st;
-                double sec;
-                snprintf(cmd, sizeof cmd, "'%s' --scene %s --threads %s --nx %d --steps %ld --repeat %d --law %s --csv",
-                         argv[0], scenes[si], tlist[ti], nx, steps, repeat, law);
+                double sec, rate = 0;
+                si = k / nt; ti = k % nt;
+                snprintf(cmd, sizeof cmd, "'%s' --scene %s --threads %s --nx %d --steps %ld --repeat 1 --law %s --csv",
+                         argv[0], scenes[si], tlist[ti], nx, steps, law);
                 if (!(p = popen(cmd, "r"))) { fprintf(stderr, "bench: cannot run %s\n", cmd); return 1; }
                 while (fgets(buf, sizeof buf, p))
                     if (strncmp(buf, "scene,", 6) &&
-                        sscanf(buf, "%63[^,],%d,%d,%ld,%lf,%lf,%ld,%lu,%31s", name, &run[nrun].elements, &th, &st, &sec,
-                               &run[nrun].rate, &run[nrun].rss, &run[nrun].model, lw) == 9) {
-                        snprintf(run[nrun].csv, sizeof run[nrun].csv, "%s", buf);
+                        sscanf(buf, "%63[^,],%d,%d,%ld,%lf,%lf,%ld,%lu,%31s", name, &run[k].elements, &th, &st, &sec,
+                               &rate, &run[k].rss, &run[k].model, lw) == 9) {
+                        snprintf(run[k].csv, sizeof run[k].csv, "%s", buf);
                         got = 1;
                     }
                 if (pclose(p) != 0 || !got) { fprintf(stderr, "bench: %s failed\n", cmd); return 1; }
-                nrun++;
+                run[k].rate[r] = rate;
             }
+        for (k = 0; k < nrun; k++) qsort(run[k].rate, (size_t)repeat, sizeof(double), cmp_double);
         if (csv) {
             printf("scene,elements,threads,steps,seconds,element_steps_per_s,peak_rss_bytes,model_bytes,law\n");
-            for (k = 0; k < nrun; k++) fputs(run[k].csv, stdout);
+            for (k = 0; k < nrun; k++) {
+                const double med = run[k].rate[repeat / 2];
+                printf("%s,%d,%s,%ld,%.4f,%.4e,%ld,%lu,%s\n", scenes[k / nt], run[k].elements, tlist[k % nt], steps,
+                       run[k].elements * (double)steps / med, med, run[k].rss, run[k].model, law);
+            }
             return 0;
         }
-        printf("NX %d, %ld steps, median of %d runs, law %s\n\n", nx, steps, repeat, law);
+        printf("NX %d, %ld steps, median of %d interleaved runs, law %s\n\n", nx, steps, repeat, law);
         printf("| scene | elements | threads | element-steps/s | vs %s thread(s) | peak RSS B/element | model B/element |\n",
                tlist[0]);
         printf("|---|---|---|---|---|---|---|\n");
-        for (si = 0, k = 0; si < ns; si++)
-            for (ti = 0; ti < nt; ti++, k++)
-                printf("| %s | %d | %s | %.3g | %.2f | %.0f | %.0f |\n", scenes[si], run[k].elements, tlist[ti],
-                       run[k].rate, run[k].rate / run[si * nt].rate, (double)run[k].rss / run[k].elements,
-                       (double)run[k].model / run[k].elements);
+        for (k = 0; k < nrun; k++)
+            printf("| %s | %d | %s | %.3g | %.2f | %.0f | %.0f |\n", scenes[k / nt], run[k].elements, tlist[k % nt],
+                   run[k].rate[repeat / 2], run[k].rate[repeat / 2] / run[k - k % nt].rate[repeat / 2],
+                   (double)run[k].rss / run[k].elements, (double)run[k].model / run[k].elements);
         return 0;
     }
 }
