@@ -47,13 +47,16 @@
      step (m->rebuild_every_step = 1) or only when needed (all tested in
      tests/t_kernel.c). Heats of a pair and the work of explicit moves on it
      are booked to the element that owns the pair: the lower id, or the
-     active of a pair with a wall. Inside one md_step(m, n) call, in a model
-     without bonds and explicit moves, the fast kernel writes a pair's
-     normal part (nFn*, cFilter, tFilter) only in the call's last step: the
-     law does not read it, and skipping the writes saves a third of a step's
-     memory traffic. So these hold the last step's values when md_step
-     returns; if it stops early with an error, they may be from an earlier
-     step of the call (the shear springs nFs* are always current).
+     active of a pair with a wall. Inside one md_step(m, n) call the fast
+     kernel writes a pair's normal part (nFn*, cFilter, tFilter) only in the
+     call's last step: the law does not read it (the heat of a breaking bond
+     and the work of explicit moves recompute the force of the step before
+     from the positions then), and skipping the writes saves a third of a
+     step's memory traffic. So these hold the last step's values when
+     md_step returns; if it stops early with an error, they may be from an
+     earlier step of the call (the shear springs nFs* are always current).
+     A user contact law may be called more than once for a slot in a step,
+     so it must be a function of its inputs.
 
    Memory (tools/bench, block scene, row width 12): about 990 bytes per
      element for the model's own arrays (md_memory_bytes), of which 660 are
@@ -1065,6 +1068,9 @@ MD_API md_result md_block_test(const md_block_test_desc *t, md_load_result *out,
    (md_power_law_fn is that function, ready to use.) The elastic energy of a
    user law is the work integral of Fn from Xn = 0, evaluated numerically;
    the law should be elastic (a function of Xn only) for it to mean energy.
+   The kernel may call it more than once for a slot in a step (the force of
+   the step before, for a breaking bond or an explicit move), so it must be
+   a function of its inputs, with no state of its own.
    Cost (tools/bench --law, block scene, 6912 elements, 1 thread, median of
    5 interleaved runs on a shared 2-core machine): linear 1.78 s per 1000
    steps (before this section: 1.79 s), Hertz 1.63 s (0.92x: its contacts
@@ -2721,6 +2727,35 @@ typedef struct md__row_acc {
     int events;
 } md__row_acc;
 
+/* the pair stiffness of two springs in series, 0 where their sum is not positive */
+MD__INLINE md_real md__pair_k(md_real ki, md_real kj)
+{
+    const md_real sum = ki + kj;
+    return sum > 0 ? ki * kj / sum : 0;
+}
+
+/* The normal force on the row element at the start of the step (what the
+   last step applied), recomputed from where the pair was then, x - aD (aD:
+   the step's displacement, explicit moves included), by the same law. It is
+   not read back from nFn: the fast kernel does not write nFn in the steps
+   inside an md_step call (md__row_pairs), which is a third of a step's
+   memory traffic. Equal to the force applied up to the rounding of x - aD.
+   Used by the rare breaking bond and by pairs with an explicit move. */
+MD__INLINE void md__old_normal(const md__hot *h, const md__self *me, size_t a, int j, md_real Kn, md_real knj,
+                               int bonded0, const int CLUMP, md_real *fx, md_real *fy, md_real *fz)
+{
+    const md_real dx = (h->aX[j] - h->aDX[j]) - (me->x - me->dx);
+    const md_real dy = (h->aY[j] - h->aDY[j]) - (me->y - me->dy);
+    const md_real dz = (h->aZ[j] - h->aDZ[j]) - (me->z - me->dz);
+    const md_real L = sqrt(dx * dx + dy * dy + dz * dz), inv = L > 0 ? 1 / L : 0;
+    const md_real gap = L - (me->r + h->aR[j]), Xn = CLUMP ? gap + h->nClump[a] : gap;
+    md_real Fn = 0;
+    if (bonded0 || Xn < -MD__COMPRESSION_EPS)
+        Fn = h->law == MD_LAW_LINEAR ? Kn * Xn
+                                     : md__normal_force(h->law, h->fn, h->user, Kn, Xn, me->r, h->aR[j], me->kn, knj, bonded0);
+    *fx = Fn * (dx * inv); *fy = Fn * (dy * inv); *fz = Fn * (dz * inv);
+}
+
 /* Heat of a bond breaking in this step: the energy it held at the start of
    the step, plus the work done on it during the step (trapezoid of its old
    force and the force it still transmits, over the full relative
@@ -2728,13 +2763,14 @@ typedef struct md__row_acc {
    integrator and the move work use the same trapezoid, so the budget closes
    across cracks as it does in an ordinary step. */
 MD__INLINE md_real md__break_heat(const md__hot *h, const md__self *me, size_t a, int j, md_real Kn, md_real Ks,
-                                  md_real Fn, md_real nx, md_real ny, md_real nz,
-                                  md_real tx, md_real ty, md_real tz, const int SHEAR)
+                                  md_real knj, md_real Fn, md_real nx, md_real ny, md_real nz,
+                                  md_real tx, md_real ty, md_real tz, const int SHEAR, const int CLUMP)
 {
-    const md_real fx0 = h->nFnX[a], fy0 = h->nFnY[a], fz0 = h->nFnZ[a];
+    md_real fx0, fy0, fz0;
     const md_real sx0 = SHEAR ? h->nFsX[a] : 0, sy0 = SHEAR ? h->nFsY[a] : 0, sz0 = SHEAR ? h->nFsZ[a] : 0;
     const md_real ux = h->aDX[j] - me->dx, uy = h->aDY[j] - me->dy, uz = h->aDZ[j] - me->dz;
     md_real e_old = 0, e_new = 0, w;
+    md__old_normal(h, me, a, j, Kn, knj, 1, CLUMP, &fx0, &fy0, &fz0); /* it was bonded */
     if (Kn > 0) { e_old += (md_real)0.5 * (fx0 * fx0 + fy0 * fy0 + fz0 * fz0) / Kn; e_new += (md_real)0.5 * Fn * Fn / Kn; }
     if (Ks > 0) {
         e_old += (md_real)0.5 * (sx0 * sx0 + sy0 * sy0 + sz0 * sz0) / Ks;
@@ -2769,8 +2805,7 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
         const int comp = Xn < -MD__COMPRESSION_EPS;
         act = comp || bonded0;
         if (act) {
-            const md_real knj = h->aKN[j], kns = me->kn + knj;
-            const md_real Kn = kns > 0 ? me->kn * knj / kns : 0;
+            const md_real knj = h->aKN[j], Kn = md__pair_k(me->kn, knj);
             md_real ox = 0, oy = 0, oz = 0, ux = 0, uy = 0, uz = 0, Ks = 0;
             nx = dx * inv; ny = dy * inv; nz = dz * inv;
             Fn = h->law == MD_LAW_LINEAR ? Kn * Xn /* the default, inline */
@@ -2811,7 +2846,7 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                     bonded = 0;
                     acc->events++;
                     if (OWN) {
-                        const md_real e = md__break_heat(h, me, a, j, Kn, Ks, Fn, nx, ny, nz, tx, ty, tz, SHEAR);
+                        const md_real e = md__break_heat(h, me, a, j, Kn, Ks, knj, Fn, nx, ny, nz, tx, ty, tz, SHEAR, CLUMP);
                         if (brk == MD_CRACK_TENSILE) acc->heat_tensile += e;
                         else acc->heat_shear += e;
                     }
@@ -2831,11 +2866,16 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
         }
     }
     if (MOVED && OWN) {
-        /* work of explicit moves on the pair: trapezoid of old and new force on i */
+        /* work of explicit moves on the pair: trapezoid of old and new force
+           on i (only where the pair's ends moved differently: else +0) */
         const md_real mxr = h->aMX[j] - me->mx, myr = h->aMY[j] - me->my, mzr = h->aMZ[j] - me->mz;
-        md_real gx = h->nFnX[a] + Fn * nx, gy = h->nFnY[a] + Fn * ny, gz = h->nFnZ[a] + Fn * nz;
-        if (SHEAR) { gx += h->nFsX[a] + tx; gy += h->nFsY[a] + ty; gz += h->nFsZ[a] + tz; }
-        acc->work += (md_real)0.5 * (gx * mxr + gy * myr + gz * mzr);
+        if (mxr != 0 || myr != 0 || mzr != 0) {
+            md_real gx, gy, gz;
+            md__old_normal(h, me, a, j, md__pair_k(me->kn, h->aKN[j]), h->aKN[j], bonded0, CLUMP, &gx, &gy, &gz);
+            gx += Fn * nx; gy += Fn * ny; gz += Fn * nz;
+            if (SHEAR) { gx += h->nFsX[a] + tx; gy += h->nFsY[a] + ty; gz += h->nFsZ[a] + tz; }
+            acc->work += (md_real)0.5 * (gx * mxr + gy * myr + gz * mzr);
+        }
     }
     o->Fn = Fn; o->nx = nx; o->ny = ny; o->nz = nz;
     o->tx = tx; o->ty = ty; o->tz = tz;
@@ -2929,10 +2969,11 @@ MD__INLINE int md__direct(const md__hot *h, int j, int k0, int k1)
    it. No two rows write the same slot or sum. A slot that stays without
    force (a gap, before and after) writes nothing and adds nothing.
    The normal part of the state (nFn, cFilter, tFilter) is not an input of
-   the next step's law unless bonds (break heat) or explicit moves (their
-   work) are present, so otherwise it is written only when h->keep_normal:
-   on the last step of an md_step call. That saves a third of the memory
-   traffic of a step; the shear springs are written every step. */
+   the next step's law (the break heat and the work of moves recompute the
+   old normal force, md__old_normal), so it is written only when
+   h->keep_normal, on the last step of an md_step call, or for a row summed
+   after the barrier. That saves a third of the memory traffic of a step;
+   the shear springs are written every step. */
 MD__INLINE void md__row_pairs(const md__hot *h, int i, int k0, int k1, md__row_acc *acc,
                               const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
 {
@@ -2940,7 +2981,7 @@ MD__INLINE void md__row_pairs(const md__hot *h, int i, int k0, int k1, md__row_a
     const size_t base = (size_t)i * W;
     const md__self me = md__self_of(h, i);
     /* a row summed after the barrier (not direct) reads all of its slots */
-    const int normal = BOND || MOVED || h->keep_normal || !md__direct(h, i, k0, k1);
+    const int normal = h->keep_normal || !md__direct(h, i, k0, k1);
     int s;
     memset(acc, 0, sizeof *acc);
     acc->fx = h->fX[i]; acc->fy = h->fY[i]; acc->fz = h->fZ[i];

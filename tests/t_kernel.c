@@ -262,8 +262,8 @@ static void test_bar_breaks(void)
    (MD__OMP_MIN_ROWS), so rows next to the other block sum their mirror
    slots: 12 x 12 x 10 loose balls of radius ratio 2 on a jittered lattice,
    thrown at a floor of walls and at each other (random velocities), with
-   friction and no bonds or explicit moves. Contacts close, slide and open,
-   and nBall is rebuilt inside md_step calls of 50 steps. In this variant the
+   friction and no explicit moves. Contacts close, slide and open, and nBall
+   is rebuilt inside md_step calls of 50 steps. In this variant the
    fast kernel writes the normal part of a slot only in the last step of a
    call, so the slot arrays are compared too. */
 static int tk_loose(md_model *m)
@@ -318,31 +318,46 @@ static int tk_same_slots(const md_model *a, const md_model *b)
     return 1;
 }
 
-static void test_loose_variant(void)
+/* run the loose scene in 16 md_step calls of 50 steps; bonded: after the
+   eighth call, bond every pair then in contact (md_connect_all), so the
+   rest runs the bonded variant and bonds break */
+static int tk_loose_run(md_model *m, int bonded)
+{
+    int s;
+    for (s = 0; s < 16; s++) {
+        if (bonded && s == 8 && md_connect_all(m, 0) != MD_OK) return 1;
+        if (md_step(m, 50) != MD_OK) return 1;
+    }
+    return 0;
+}
+
+static void test_loose_variant(int bonded)
 {
     md_model f, r;
     md_energies e;
     int s, contacts = 0;
-    TEST("no bonds, no moves: fast (1 and 2 threads) = reference, slots included");
+    TEST(bonded ? "bonds made mid-run, cracks: fast (1 and 2 threads) = reference, slots included"
+                : "no bonds, no moves: fast (1 and 2 threads) = reference, slots included");
     CHECK(tk_loose(&f) == 0 && tk_loose(&r) == 0, "build: %s", f.error);
     r.reference_kernel = 1;
     CHECK(f.mNum >= 1024, "%d actives: too few for two blocks", f.mNum);
-    for (s = 0; s < 16; s++) CHECK(md_step(&f, 50) == MD_OK && md_step(&r, 50) == MD_OK, "step: %s", f.error);
+    CHECK(tk_loose_run(&f, bonded) == 0 && tk_loose_run(&r, bonded) == 0, "run: %s / %s", f.error, r.error);
     md_energy(&f, &e);
     for (s = 0; s < f.mNum * f.nCol; s++) contacts += f.cFilter[s];
     /* the scene must do what it claims: rebuilds inside calls, contacts now,
-       sliding */
+       sliding, and with bonds, cracks */
     CHECK(f.nRebuild > 2 && contacts > 50 && e.heat[MD_HEAT_FRICTION] > 0, "rebuilds %d, contact slots %d, heat %g",
           f.nRebuild, contacts, e.heat[MD_HEAT_FRICTION]);
+    if (bonded) CHECK(f.nCrack > 10 && f.bFilter, "%lld cracks", (long long)f.nCrack);
     CHECK(tk_same(&f, &r) && tk_same_slots(&f, &r), "fast and reference differ");
+    CHECK(f.nCrack == r.nCrack, "crack logs differ: %lld vs %lld", (long long)f.nCrack, (long long)r.nCrack);
     CHECK(tk_mirrors_exact(&f), "a slot and its mirror are not exact opposites");
 #ifdef _OPENMP
     {
         md_model t;
         int before = omp_get_max_threads();
         omp_set_num_threads(2);
-        CHECK(tk_loose(&t) == 0, "build");
-        for (s = 0; s < 16; s++) CHECK(md_step(&t, 50) == MD_OK, "step, 2 threads: %s", t.error);
+        CHECK(tk_loose(&t) == 0 && tk_loose_run(&t, bonded) == 0, "run, 2 threads: %s", t.error);
         omp_set_num_threads(before);
         CHECK(tk_same(&f, &t) && tk_same_slots(&f, &t), "1 and 2 threads differ");
         md_model_free(&t);
@@ -360,5 +375,6 @@ static void run_kernel_tests(void)
     test_threads_same_bits();
     test_rebuild_every_step();
     test_bar_breaks();
-    test_loose_variant();
+    test_loose_variant(0);
+    test_loose_variant(1);
 }
