@@ -7,7 +7,8 @@
 #
 # Each run takes every variant once, in turn (ours 1 and 2 threads, LAMMPS 1
 # rank and, if mpirun exists, 2 ranks), so load from other processes falls on
-# all of them alike; the figure is the median over RUNS runs. On a shared
+# all of them alike; the figure is the median over RUNS runs, and the best
+# run and the median of the per-round ratios follow the table. On a shared
 # machine, also compare CPU time (time -f %U): it moves less with the load. Then one short
 # run at NX=BIG gives peak memory per element (process peak RSS, and the
 # model's own arrays from md_memory_bytes).
@@ -66,13 +67,20 @@ for r in $(seq "$RUNS"); do
 done
 
 median() { [ -s "$1" ] && sort -g "$1" | awk '{ v[NR] = $1 } END { print v[int((NR + 1) / 2)] }' || echo 0; }
+best() { [ -s "$1" ] && sort -g "$1" | tail -n 1 || echo 0; }
+# the median over rounds of the ratio of two codes run back to back in a round
+ratio() { [ -s "$1" ] && [ -s "$2" ] && paste "$1" "$2" | awk '{ print $1 / $2 }' | sort -g |
+          awk '{ v[NR] = $1 } END { print v[int((NR + 1) / 2)] }' || echo 0; }
 o1=$(median "$tmp/ours1"); o2=$(median "$tmp/ours2")
 l1=$(median "$tmp/lmp1"); l2=$(median "$tmp/lmp2")
+b1=$(best "$tmp/ours1"); b2=$(best "$tmp/ours2"); bl1=$(best "$tmp/lmp1"); bl2=$(best "$tmp/lmp2")
+r1=$(ratio "$tmp/ours1" "$tmp/lmp1"); r2=$(ratio "$tmp/ours2" "$tmp/ours1")
 
 mem=$("$BENCH" --nx "$BIG" --steps 20 --threads 1 --repeat 1 --csv | awk -F, 'NR == 2 { printf "%d %.0f %.0f", $2, $7 / $2, $8 / $2 }')
 read -r big_n big_rss big_model <<<"$mem"
 
 awk -v nx="$NX" -v steps="$STEPS" -v runs="$RUNS" -v o1="$o1" -v o2="$o2" -v l1="$l1" -v l2="$l2" \
+    -v b1="$b1" -v b2="$b2" -v bl1="$bl1" -v bl2="$bl2" -v r1="$r1" -v r2="$r2" \
     -v bn="$big_n" -v br="$big_rss" -v bm="$big_model" -v bx="$BIG" 'BEGIN {
     n = 4 * nx * nx * nx
     printf "block NX=%d (%d spheres), %d steps, median of %d interleaved runs\n\n", nx, n, steps, runs
@@ -82,6 +90,12 @@ awk -v nx="$NX" -v steps="$STEPS" -v runs="$RUNS" -v o1="$o1" -v o2="$o2" -v l1=
     if (l1 > 0) printf "| LAMMPS, 1 rank | %.3g | 1 | 1 |\n", l1
     if (l2 > 0) printf "| LAMMPS, 2 ranks (mpirun) | %.3g | %.2f | %.2f |\n", l2, l2 / l1, l2 / l1
     if (l2 > 0) printf "\nmatdem.h 2 threads / LAMMPS 2 ranks: %.2f\n", o2 / l2
+    printf "\nbest run of each (the least disturbed by other load): matdem.h 1 thread %.3g, 2 threads %.3g", b1, b2
+    if (bl1 > 0) printf ", LAMMPS 1 rank %.3g", bl1
+    if (bl2 > 0) printf ", 2 ranks %.3g", bl2
+    printf "\n"
+    if (bl1 > 0) printf "  matdem.h 1 thread / LAMMPS 1 rank: best %.2f, median of the per-round ratios %.2f\n", b1 / bl1, r1
+    printf "  matdem.h 2 threads / 1 thread: best %.2f, median of the per-round ratios %.2f\n", b2 / b1, r2
     printf "\npeak memory at NX=%d (%d spheres): %d B/element peak RSS, %d B/element model arrays (md_memory_bytes)\n", bx, bn, br, bm
     printf "\nLAMMPS also integrates rotation (nve/sphere), which the MatDEM model has not;\n"
     printf "our floor is one wall element under each bottom sphere (LAMMPS: a wall/gran plane).\n"
