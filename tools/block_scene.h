@@ -85,6 +85,26 @@ static inline int build_bonded(md_model *m, int NX)
     return 0;
 }
 
+/* elements e0.. of o on an nx x ny x nz lattice of spacing sp from (x0, y0,
+   z0), each moved by up to 0.05 R along each axis, radii R (rmin + rspan u),
+   u uniform in [0, 1); *seed is a linear congruential generator's state */
+static inline void scene_jittered(md_obj *o, int nx, int ny, int nz, double sp, double x0, double y0, double z0,
+                                  double R, double rmin, double rspan, unsigned *seed)
+{
+    int i, j, k, e = 0;
+    for (k = 0; k < nz; k++)
+        for (j = 0; j < ny; j++)
+            for (i = 0; i < nx; i++, e++) {
+                double u[4];
+                int q;
+                for (q = 0; q < 4; q++) { *seed = *seed * 1664525u + 1013904223u; u[q] = (*seed >> 8) / 16777216.0; }
+                o->r[e] = (md_real)(R * (rmin + rspan * u[0]));
+                o->x[e] = (md_real)(x0 + i * sp + 0.1 * R * (u[1] - 0.5));
+                o->y[e] = (md_real)(y0 + j * sp + 0.1 * R * (u[2] - 0.5));
+                o->z[e] = (md_real)(z0 + k * sp + 0.1 * R * (u[3] - 0.5));
+            }
+}
+
 /* A random polydisperse pile: about 4 NX^3 elements, radii 0.6 .. 1.4 of
    0.005 m (ratio 2.3), on a jittered cubic lattice with room between them,
    falling under gravity onto the same kind of floor, with MatDEM damping
@@ -93,7 +113,7 @@ static inline int build_pile(md_model *m, int NX)
 {
     const double R = 0.005, sp = 2.0 * 1.4 * R * 1.05, rho = 2650, kn = 4e5, mu = 0.5;
     const int nx = (int)ceil(pow(4.0 * NX * NX * NX / 2.0, 1.0 / 3.0)), nz = 2 * nx;
-    int n = nx * nx * nz, nf, i, j, k, e = 0;
+    int n = nx * nx * nz, nf, i, j, e;
     unsigned seed = 12345;
     md_model_desc d = md_default_model_desc();
     md_obj o, w;
@@ -104,17 +124,7 @@ static inline int build_pile(md_model *m, int NX)
     if (!buf) return 1;
     o.x = buf; o.y = buf + n; o.z = buf + 2 * n; o.r = buf + 3 * n; o.groupId = NULL;
     w.x = buf + 4 * n; w.y = w.x + nf; w.z = w.y + nf; w.r = w.z + nf; w.groupId = NULL;
-    for (k = 0; k < nz; k++)
-        for (j = 0; j < nx; j++)
-            for (i = 0; i < nx; i++, e++) {
-                double u[4];
-                int q;
-                for (q = 0; q < 4; q++) { seed = seed * 1664525u + 1013904223u; u[q] = (seed >> 8) / 16777216.0; }
-                o.r[e] = (md_real)(R * (0.6 + 0.8 * u[0]));
-                o.x[e] = (md_real)(i * sp + 0.1 * R * (u[1] - 0.5));
-                o.y[e] = (md_real)(j * sp + 0.1 * R * (u[2] - 0.5));
-                o.z[e] = (md_real)(2 * R + k * sp + 0.1 * R * (u[3] - 0.5));
-            }
+    scene_jittered(&o, nx, nx, nz, sp, 0, 0, 2 * R, R, 0.6, 0.8, &seed);
     for (j = 0, e = 0; j < fw; j++)
         for (i = 0; i < fw; i++, e++) {
             w.x[e] = (md_real)((i - 1) * 1.6 * R); w.y[e] = (md_real)((j - 1) * 1.6 * R);
@@ -140,24 +150,14 @@ static inline int build_slope(md_model *m, int NX)
     const int nx = 2 * NX, ny = NX, nz = 2 * NX, n = nx * ny * nz;
     double plate[3];
     unsigned seed = 4242;
-    int i, j, k, e = 0, mat;
+    int k, mat;
     md_model_desc d = md_default_model_desc();
     md_material soft;
     md_obj o, w;
     md_real *buf = (md_real *)malloc(sizeof(md_real) * 4 * (size_t)n);
     if (!buf) return 1;
     o.x = buf; o.y = buf + n; o.z = buf + 2 * n; o.r = buf + 3 * n; o.groupId = NULL; o.n = n;
-    for (k = 0; k < nz; k++)
-        for (j = 0; j < ny; j++)
-            for (i = 0; i < nx; i++, e++) {
-                double u[4];
-                int q;
-                for (q = 0; q < 4; q++) { seed = seed * 1664525u + 1013904223u; u[q] = (seed >> 8) / 16777216.0; }
-                o.r[e] = (md_real)(R * (0.8 + 0.2 * u[0]));
-                o.x[e] = (md_real)(2 * R * (i + 2) + 0.1 * R * (u[1] - 0.5));
-                o.y[e] = (md_real)(2 * R * (j + 1) + 0.1 * R * (u[2] - 0.5));
-                o.z[e] = (md_real)(2.05 * R + 2 * R * k + 0.1 * R * (u[3] - 0.5));
-            }
+    scene_jittered(&o, nx, ny, nz, 2 * R, 4 * R, 2 * R, 2.05 * R, R, 0.8, 0.2, &seed);
     /* the plane (MatDEM's denseModel plate at Rrate 0.8) under the packing
        and as far again down the slope, then both turned about Y */
     plate[0] = 2 * R * (2 * nx + 4); plate[1] = 2 * R * (ny + 2); plate[2] = 0;
