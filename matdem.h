@@ -1257,13 +1257,13 @@ static void *md__alloc_bytes(size_t bytes)
 {
     const int big = bytes >= MD__STAGGER_MIN;
     const size_t stag = big ? (size_t)((md__stagger_seq++ * 37u) & 63u) * 64 : 0;
-    const size_t pad = MD__HDR + (big ? 63 + stag : 0);
+    const size_t pad = MD__HDR + (big ? 64 + stag : 0);
     unsigned char *b, *p;
     if (bytes > (size_t)-1 - pad) return NULL;
     b = (unsigned char *)MD_MALLOC(bytes + pad);
     if (!b) return NULL;
     p = b + MD__HDR;
-    if (big) p += ((64 - (uintptr_t)p % 64) % 64) + stag;
+    if (big) p += 64 - (uintptr_t)p % 64 + stag; /* a line start; the distance > MD__HDR marks it big */
     md__hdr_set(p, (size_t)(p - b), bytes);
     return p;
 }
