@@ -879,6 +879,8 @@ MD_API md_result md_minus_group(md_model *m, const char *g1, const char *g2, dou
 /* d.group2Obj: a free-standing copy (x, y, z, r, groupId) of the group that
    md_add_elements accepts; release it with md_obj_free */
 MD_API md_result md_group2obj(const md_model *m, const char *g, md_obj *out);
+/* releases the arrays of an md_obj the library made (md_group2obj,
+   md_dense_model, md_make_net) and empties it; NULL arrays are skipped */
 MD_API void md_obj_free(md_obj *obj);
 /* d.setGroupMat: record a material for the group; d.groupMat2Model: give
    every group with a material (in table order) that material's element
@@ -1125,7 +1127,8 @@ MD_API md_result md_create_clump(md_model *m, int n, const int *ids, double dist
      MD_SHAPE_NET     p = {width, height, cell width, cell height} (makeNet):
                       lines of balls along X and Y in the plane z = 0 from
                       (0,0), crossing every cell width / height
-   out gets owned arrays (groupId 0): free them with md_dense_free. */
+   out gets owned arrays (groupId 0): free them with md_obj_free (or
+   md_dense_free, the same call). */
 enum { MD_SHAPE_BOX = 0, MD_SHAPE_SPHERE = 1, MD_SHAPE_NET = 2 };
 MD_API md_result md_dense_model(double Rrate, double ballR, int shape, const double *p, md_obj *out);
 MD_API md_result md_make_net(double Rrate, double width, double height, double cellW,
@@ -6345,17 +6348,18 @@ MD_API md_result md_minus_group(md_model *m, const char *g1, const char *g2, dou
 MD_API md_result md_group2obj(const md_model *m, const char *g, md_obj *out)
 {
     const md_group *grp = md_get_group(m, g);
-    md_real *block;
     int k, n;
     if (!m || !out) return MD_ERR_ARG;
     memset(out, 0, sizeof *out);
     if (!grp) return MD_ERR_ARG;
     n = grp->n;
-    block = (md_real *)md__alloc(4 * (size_t)n, sizeof(md_real));
+    out->x = (md_real *)md__alloc((size_t)n, sizeof(md_real));
+    out->y = (md_real *)md__alloc((size_t)n, sizeof(md_real));
+    out->z = (md_real *)md__alloc((size_t)n, sizeof(md_real));
+    out->r = (md_real *)md__alloc((size_t)n, sizeof(md_real));
     out->groupId = (int *)md__alloc((size_t)n, sizeof(int));
-    if (!block || !out->groupId) { md__free(block); md__free(out->groupId); out->groupId = NULL; return MD_ERR_NOMEM; }
+    if (!out->x || !out->y || !out->z || !out->r || !out->groupId) { md_obj_free(out); return MD_ERR_NOMEM; }
     out->n = n;
-    out->x = block; out->y = block + n; out->z = block + 2 * (size_t)n; out->r = block + 3 * (size_t)n;
     for (k = 0; k < n; k++) {
         int e = grp->ids[k];
         out->x[k] = m->aX[e]; out->y[k] = m->aY[e]; out->z[k] = m->aZ[e]; out->r[k] = m->aR[e];
@@ -6367,8 +6371,7 @@ MD_API md_result md_group2obj(const md_model *m, const char *g, md_obj *out)
 MD_API void md_obj_free(md_obj *obj)
 {
     if (!obj) return;
-    md__free(obj->x); /* x heads the one block of x, y, z, r */
-    md__free(obj->groupId);
+    md__free(obj->x); md__free(obj->y); md__free(obj->z); md__free(obj->r); md__free(obj->groupId);
     memset(obj, 0, sizeof *obj);
 }
 
@@ -7271,12 +7274,7 @@ static int md__obj_push(md_obj *o, int *cap, double x, double y, double z, doubl
     return 1;
 }
 
-MD_API void md_dense_free(md_obj *o)
-{
-    if (!o) return;
-    md__free(o->x); md__free(o->y); md__free(o->z); md__free(o->r); md__free(o->groupId);
-    memset(o, 0, sizeof *o);
-}
+MD_API void md_dense_free(md_obj *o) { md_obj_free(o); }
 
 MD_API md_result md_dense_model(double Rrate, double ballR, int shape, const double *p, md_obj *out)
 {

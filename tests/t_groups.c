@@ -199,6 +199,17 @@ static void test_group_minus_obj_mat(void)
     CHECK(md_group2obj(&m, "B", &o) == MD_OK && o.n == 3, "group2Obj");
     md_obj_free(&o);
     CHECK(o.n == 0 && o.x == NULL, "md_obj_free empties the object");
+    /* one release call for every md_obj the library makes (the sanitizer
+       run would catch a wrong free) */
+    {
+        const double plate[3] = {0.05, 0.05, 0};
+        CHECK(md_dense_model(0.8, 0.005, MD_SHAPE_BOX, plate, &o) == MD_OK && o.n > 0, "denseModel plate");
+        md_obj_free(&o);
+        CHECK(o.n == 0 && o.x == NULL && o.groupId == NULL, "md_obj_free releases a denseModel object");
+        CHECK(md_group2obj(&m, "B", &o) == MD_OK, "group2Obj");
+        md_dense_free(&o);
+        CHECK(o.n == 0 && o.x == NULL, "md_dense_free releases a group2Obj object");
+    }
     md_set_group_id(&m, "B", 10);
     md_group2obj(&m, "B", &o);
     tc_model(&m2, 0, 0, 3);
