@@ -1073,10 +1073,10 @@ MD_API md_result md_block_test(const md_block_test_desc *t, md_load_result *out,
    The kernel may call it more than once for a slot in a step (the force of
    the step before, for a breaking bond or an explicit move), so it must be
    a function of its inputs, with no state of its own.
-   Cost (tools/bench --law, block scene, 6912 elements, 1 thread, median of
-   5 interleaved runs on a shared 2-core machine): linear 1.78 s per 1000
-   steps (before this section: 1.79 s), Hertz 1.63 s (0.92x: its contacts
-   settle differently), linear as a user callback 1.90 s (1.07x). */
+   Cost (tools/bench --law, block scene, 32000 elements, 1 thread, 500
+   steps, median of 3 interleaved runs on a shared 2-core machine): Hertz
+   0.65x the time of the linear law (its contacts settle differently), the
+   linear law as a user callback 1.52x (one call per slot). */
 enum { MD_LAW_LINEAR = 0, MD_LAW_HERTZ = 1, MD_LAW_USER = 2 };
 
 struct md_contact_slots {
