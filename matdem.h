@@ -2815,9 +2815,8 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                                          : md__normal_force(h->law, h->fn, h->user, Kn, Xn, me->r, h->aR[j],
                                                             me->kn, knj, bonded0);
             if (SHEAR) {
-                const md_real ksj = h->aKS[j], kss = me->ks + ksj;
                 md_real p, un;
-                Ks = kss > 0 ? me->ks * ksj / kss : 0;
+                Ks = md__pair_k(me->ks, h->aKS[j]);
                 /* old shear force turned into the present contact plane */
                 ox = h->nFsX[a]; oy = h->nFsY[a]; oz = h->nFsZ[a];
                 p = ox * nx + oy * ny + oz * nz;
@@ -2995,11 +2994,8 @@ MD__INLINE void md__row_pairs(const md__hot *h, int i, int k0, int k1, md__row_a
         const int nrm = normal || !direct; /* the mirror is summed: both halves now */
         md__slot_new o;
         md_real cx, cy, cz;
-        if (!md__law(h, &me, a, 1, &o, acc, BOND, SHEAR, CLUMP, MOVED) &&
-            (nrm ? md__slot_idle(h, a, SHEAR, 1) : md__slot_idle(h, a, SHEAR, 0)))
-            continue;
-        if (nrm) md__slot_store(h, a, &o, 1, BOND, SHEAR, 1);
-        else md__slot_store(h, a, &o, 1, BOND, SHEAR, 0);
+        if (!md__law(h, &me, a, 1, &o, acc, BOND, SHEAR, CLUMP, MOVED) && md__slot_idle(h, a, SHEAR, nrm)) continue;
+        md__slot_store(h, a, &o, 1, BOND, SHEAR, nrm);
         cx = o.Fn * o.nx + o.tx; cy = o.Fn * o.ny + o.ty; cz = o.Fn * o.nz + o.tz;
         acc->fx += cx; acc->fy += cy; acc->fz += cz;
         if (j < h->mNum) {
