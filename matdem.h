@@ -366,6 +366,9 @@ typedef struct md_model {
     unsigned char *nMirror;     /* slot of the row element in the neighbour's
                                    row (actives only; NULL if nCol > 255);
                                    derived, refreshed by every rebuild */
+    unsigned char *nSpan;       /* per active, 2 bytes: row i's first slot with
+                                   j > i, and its first padding slot (NULL
+                                   with nMirror); derived like nMirror */
     /* settings */
     double dT;                  /* time step, s (rw) */
     double dSide;               /* neighbour search margin, m (rw; md_add_elements
@@ -1661,7 +1664,7 @@ MD_API void md_model_free(md_model *m)
     n = md__slot_fields(m, f, 1); md__free_fields(f, n);
     md__free(m->Mats); md__free(m->cracks);
     md__free(m->gridStart); md__free(m->gridIds); md__free(m->gridCell);
-    md__free(m->rowScratch); md__free(m->nMirror);
+    md__free(m->rowScratch); md__free(m->nMirror); md__free(m->nSpan);
     md__groups_free(m);
     {
         md_log_fn log = m->log;
@@ -1685,7 +1688,7 @@ MD_API size_t md_memory_bytes(const md_model *m)
     for (k = 0; k < n; k++) b += (size_t)m->capM * f[k].size;
     n = md__slot_fields(w, f, 0);
     for (k = 0; k < n; k++) b += (size_t)m->capM * m->nCol * f[k].size;
-    if (m->nMirror) b += (size_t)m->mNum * m->nCol;
+    if (m->nMirror) b += (size_t)m->mNum * m->nCol + (size_t)2 * m->mNum;
     b += m->capGrid * sizeof(int) + m->capGridE * 2 * sizeof(int) + m->capScratch;
     b += (size_t)m->nMat * sizeof(md_material) + (size_t)m->capCrack * sizeof(md_crack);
     return b;
@@ -2413,26 +2416,41 @@ static void md__row_update(md_model *m, int i, unsigned char *scratch)
 }
 
 /* nMirror: for each slot (i, s) with an active neighbour j, the slot of i in
-   row j, so the fast kernel writes a pair's mirror without a search. One
-   byte a slot; rows wider than 255 go without (the kernel searches). */
+   row j, so the fast kernel writes a pair's mirror without a search; and
+   nSpan: where row i's own pairs (j > i) begin and where its padding
+   begins, so the kernel neither searches nor walks the padding. One byte a
+   slot and two a row; rows wider than 255 go without (the kernel searches). */
 static md_result md__mirror_build(md_model *m)
 {
     const int W = m->nCol;
     const size_t n = (size_t)m->mNum * W;
-    unsigned char *p;
+    unsigned char *p, *q;
     int i;
-    if (W > 255 || n == 0) { md__free(m->nMirror); m->nMirror = NULL; return MD_OK; }
+    if (W > 255 || n == 0) {
+        md__free(m->nMirror); md__free(m->nSpan);
+        m->nMirror = m->nSpan = NULL;
+        return MD_OK;
+    }
     p = (unsigned char *)md__realloc(m->nMirror, n);
-    if (!p) { md__free(m->nMirror); m->nMirror = NULL; return MD_ERR_NOMEM; }
-    m->nMirror = p;
+    if (p) m->nMirror = p;
+    q = (unsigned char *)md__realloc(m->nSpan, (size_t)2 * m->mNum);
+    if (q) m->nSpan = q;
+    if (!p || !q) {
+        md__free(m->nMirror); md__free(m->nSpan);
+        m->nMirror = m->nSpan = NULL;
+        return MD_ERR_NOMEM;
+    }
     MD__OMP_FOR
     for (i = 0; i < m->mNum; i++) {
+        const int *row = m->nBall + (size_t)i * W;
         int s;
         for (s = 0; s < W; s++) {
-            const size_t a = (size_t)i * W + s;
-            const int j = m->nBall[a];
-            m->nMirror[a] = (unsigned char)(j < m->mNum ? md__lower_bound(m->nBall + (size_t)j * W, W, i) : 0);
+            const int j = row[s];
+            m->nMirror[(size_t)i * W + s] =
+                (unsigned char)(j < m->mNum ? md__lower_bound(m->nBall + (size_t)j * W, W, i) : 0);
         }
+        m->nSpan[2 * (size_t)i] = (unsigned char)md__lower_bound(row, W, i + 1);
+        m->nSpan[2 * (size_t)i + 1] = (unsigned char)md__lower_bound(row, W, m->aNum - 1);
     }
     return MD_OK;
 }
@@ -2667,7 +2685,7 @@ typedef struct md__hot {
     const md_real *aX, *aY, *aZ, *aR, *aKN, *aKS, *aMUp, *aBF, *aFS0;
     const md_real *aDX, *aDY, *aDZ, *aMX, *aMY, *aMZ, *nBondRate, *nClump;
     const int *nBall;
-    const unsigned char *nMirror;
+    const unsigned char *nMirror, *nSpan;
     md_real *nFnX, *nFnY, *nFnZ, *nFsX, *nFsY, *nFsZ;
     unsigned char *cFilter, *tFilter, *bFilter, *nBreak;
     md_real *fX, *fY, *fZ; /* mAX..: the fast kernel's force sums, see md_step */
@@ -2687,6 +2705,7 @@ MD__INLINE md__hot md__hot_of(md_model *m)
     h.aMUp = m->aMUp; h.aBF = m->aBF; h.aFS0 = m->aFS0;
     h.aDX = m->aDX; h.aDY = m->aDY; h.aDZ = m->aDZ; h.aMX = m->aMX; h.aMY = m->aMY; h.aMZ = m->aMZ;
     h.nBondRate = m->nBondRate; h.nClump = m->nClump; h.nBall = m->nBall; h.nMirror = m->nMirror;
+    h.nSpan = m->nSpan;
     h.nFnX = m->nFnX; h.nFnY = m->nFnY; h.nFnZ = m->nFnZ;
     h.nFsX = m->nFsX; h.nFsY = m->nFsY; h.nFsZ = m->nFsZ;
     h.cFilter = m->cFilter; h.tFilter = m->tFilter; h.bFilter = m->bFilter; h.nBreak = m->nBreak;
@@ -2984,10 +3003,11 @@ MD__INLINE void md__row_pairs(const md__hot *h, int i, int k0, int k1, md__row_a
     const md__self me = md__self_of(h, i);
     /* a row summed after the barrier (not direct) reads all of its slots */
     const int normal = h->keep_normal || !md__direct(h, i, k0, k1);
-    int s;
+    const int s1 = h->nSpan ? h->nSpan[2 * (size_t)i + 1] : W; /* padding from s1 on: nothing to do */
+    int s = h->nSpan ? h->nSpan[2 * (size_t)i] : md__lower_bound(h->nBall + base, W, i);
     memset(acc, 0, sizeof *acc);
     acc->fx = h->fX[i]; acc->fy = h->fY[i]; acc->fz = h->fZ[i];
-    for (s = md__lower_bound(h->nBall + base, W, i); s < W; s++) {
+    for (; s < s1; s++) {
         const size_t a = base + s;
         const int j = h->nBall[a];
         const int direct = j >= h->mNum || md__direct(h, j, k0, k1); /* a wall: nothing to send */
@@ -3047,69 +3067,101 @@ MD__INLINE void md__row_book(md_model *m, int i, const md__row_acc *acc, const i
     if (acc->events) md__mark_event(m->rowEvent, i);
 }
 
-/* End of row i's step from its contact force f: new acceleration (the
-   damping force was taken at the start of the step, md__position_pass), the
-   second half of the velocity update, fixed DOF. */
-MD__INLINE void md__row_finish(md_model *m, int i, const md__row_acc *f, const md_real dt, const int damp)
+/* An active's motion between the two halves of velocity Verlet, in
+   registers: velocity v, acceleration a, and the damping force vf taken at
+   the start of the step. The fast kernel finishes a row (md__row_finish)
+   and starts its next step (md__advance_k) from these without storing and
+   reloading them. */
+typedef struct md__kin {
+    md_real vx, vy, vz, ax, ay, az, vfx, vfy, vfz;
+} md__kin;
+
+MD__INLINE md__kin md__kin_load(const md_model *m, int i, const int damp)
 {
-    const md_real im = m->mM[i] > 0 ? 1 / m->mM[i] : 0;
-    const unsigned char fix = m->mFix[i];
-    const md_real vfx = damp ? m->mVFX[i] : 0, vfy = damp ? m->mVFY[i] : 0, vfz = damp ? m->mVFZ[i] : 0;
-    md_real ax = (f->fx + vfx + m->mGX[i]) * im;
-    md_real ay = (f->fy + vfy + m->mGY[i]) * im;
-    md_real az = (f->fz + vfz + m->mGZ[i]) * im;
-    if (fix & 1) ax = 0;
-    if (fix & 2) ay = 0;
-    if (fix & 4) az = 0;
-    m->mVX[i] = (fix & 1) ? 0 : m->mVX[i] + (md_real)0.5 * dt * ax;
-    m->mVY[i] = (fix & 2) ? 0 : m->mVY[i] + (md_real)0.5 * dt * ay;
-    m->mVZ[i] = (fix & 4) ? 0 : m->mVZ[i] + (md_real)0.5 * dt * az;
-    m->mAX[i] = ax; m->mAY[i] = ay; m->mAZ[i] = az;
+    md__kin k;
+    k.vx = m->mVX[i]; k.vy = m->mVY[i]; k.vz = m->mVZ[i];
+    k.ax = m->mAX[i]; k.ay = m->mAY[i]; k.az = m->mAZ[i];
+    k.vfx = damp ? m->mVFX[i] : 0; k.vfy = damp ? m->mVFY[i] : 0; k.vfz = damp ? m->mVFZ[i] : 0;
+    return k;
 }
 
-/* First half of velocity Verlet for active i's free DOF: x += v dt + a dt^2/2
-   and v += a dt / 2, with the damping force of the velocity at the start of
-   the step (and its heat, trapezoid over the integrated displacement). mAX..
-   are cleared: during the force pass they collect the fast kernel's forces.
-   MOVES: add the explicit moves aMX.. to the step displacement (else they are
-   zero). Returns the squared displacement since the last neighbour build. */
-MD__INLINE md_real md__advance(md_model *m, int i, const int damp, const int MOVES)
+/* End of row i's step from its contact force f: new acceleration (the
+   damping force was taken at the start of the step, md__advance_k), the
+   second half of the velocity update, fixed DOF; returned, not stored. */
+MD__INLINE md__kin md__row_finish(const md_model *m, int i, const md__row_acc *f, const md_real dt, const int damp)
+{
+    const md_real mass = m->mM[i], im = mass > 0 ? 1 / mass : 0;
+    const unsigned char fix = m->mFix[i];
+    md__kin k;
+    k.vfx = damp ? m->mVFX[i] : 0; k.vfy = damp ? m->mVFY[i] : 0; k.vfz = damp ? m->mVFZ[i] : 0;
+    k.ax = (fix & 1) ? 0 : (f->fx + k.vfx + m->mGX[i]) * im;
+    k.ay = (fix & 2) ? 0 : (f->fy + k.vfy + m->mGY[i]) * im;
+    k.az = (fix & 4) ? 0 : (f->fz + k.vfz + m->mGZ[i]) * im;
+    k.vx = (fix & 1) ? 0 : m->mVX[i] + (md_real)0.5 * dt * k.ax;
+    k.vy = (fix & 2) ? 0 : m->mVY[i] + (md_real)0.5 * dt * k.ay;
+    k.vz = (fix & 4) ? 0 : m->mVZ[i] + (md_real)0.5 * dt * k.az;
+    return k;
+}
+
+/* the end of a step: velocity and acceleration stored (the damping force
+   was stored when it was taken) */
+MD__INLINE void md__kin_store(md_model *m, int i, const md__kin *k)
+{
+    m->mVX[i] = k->vx; m->mVY[i] = k->vy; m->mVZ[i] = k->vz;
+    m->mAX[i] = k->ax; m->mAY[i] = k->ay; m->mAZ[i] = k->az;
+}
+
+/* First half of velocity Verlet for active i's free DOF, from its motion k:
+   x += v dt + a dt^2/2 and v += a dt / 2, with the damping force of the
+   velocity at the start of the step (and its heat, trapezoid over the
+   integrated displacement). mAX.. are cleared: during the force pass they
+   collect the fast kernel's forces. MOVES: add the explicit moves aMX.. to
+   the step displacement (else they are zero). Returns the squared
+   displacement since the last neighbour build. */
+MD__INLINE md_real md__advance_k(md_model *m, int i, const md__kin *k, const int damp, const int MOVES)
 {
     const md_real dt = (md_real)m->dT, hdt = (md_real)0.5 * dt;
     const unsigned char fix = m->mFix[i];
-    const md_real dx = (fix & 1) ? 0 : (m->mVX[i] + (md_real)0.5 * m->mAX[i] * dt) * dt;
-    const md_real dy = (fix & 2) ? 0 : (m->mVY[i] + (md_real)0.5 * m->mAY[i] * dt) * dt;
-    const md_real dz = (fix & 4) ? 0 : (m->mVZ[i] + (md_real)0.5 * m->mAZ[i] * dt) * dt;
+    const md_real dx = (fix & 1) ? 0 : (k->vx + (md_real)0.5 * k->ax * dt) * dt;
+    const md_real dy = (fix & 2) ? 0 : (k->vy + (md_real)0.5 * k->ay * dt) * dt;
+    const md_real dz = (fix & 4) ? 0 : (k->vz + (md_real)0.5 * k->az * dt) * dt;
     const md_real mx = MOVES ? m->aMX[i] : 0, my = MOVES ? m->aMY[i] : 0, mz = MOVES ? m->aMZ[i] : 0;
+    const md_real ddx = mx + dx, ddy = my + dy, ddz = mz + dz;
+    const md_real x = m->aX[i] + dx, y = m->aY[i] + dy, z = m->aZ[i] + dz;
     md_real ex, ey, ez;
     if (damp) {
-        const md_real vfx = -m->mVis[i] * m->mVX[i], vfy = -m->mVis[i] * m->mVY[i], vfz = -m->mVis[i] * m->mVZ[i];
+        const md_real vis = m->mVis[i], vfx = -vis * k->vx, vfy = -vis * k->vy, vfz = -vis * k->vz;
         if (m->track_energy)
-            m->mHeat[MD_HEAT_VISCOUS][i] -= (md_real)0.5 *
-                ((m->mVFX[i] + vfx) * dx + (m->mVFY[i] + vfy) * dy + (m->mVFZ[i] + vfz) * dz);
+            m->mHeat[MD_HEAT_VISCOUS][i] -=
+                (md_real)0.5 * ((k->vfx + vfx) * dx + (k->vfy + vfy) * dy + (k->vfz + vfz) * dz);
         m->mVFX[i] = vfx; m->mVFY[i] = vfy; m->mVFZ[i] = vfz;
     }
-    m->mVX[i] = (fix & 1) ? 0 : m->mVX[i] + hdt * m->mAX[i];
-    m->mVY[i] = (fix & 2) ? 0 : m->mVY[i] + hdt * m->mAY[i];
-    m->mVZ[i] = (fix & 4) ? 0 : m->mVZ[i] + hdt * m->mAZ[i];
+    m->mVX[i] = (fix & 1) ? 0 : k->vx + hdt * k->ax;
+    m->mVY[i] = (fix & 2) ? 0 : k->vy + hdt * k->ay;
+    m->mVZ[i] = (fix & 4) ? 0 : k->vz + hdt * k->az;
     m->mAX[i] = m->mAY[i] = m->mAZ[i] = 0;
-    m->aX[i] += dx; m->aY[i] += dy; m->aZ[i] += dz;
-    m->aDX[i] = mx + dx; m->aDY[i] = my + dy; m->aDZ[i] = mz + dz;
-    if (m->track_energy)
-        m->mEgrav[i] -= m->mGX[i] * m->aDX[i] + m->mGY[i] * m->aDY[i] + m->mGZ[i] * m->aDZ[i];
-    ex = m->aX[i] - m->aX0[i]; ey = m->aY[i] - m->aY0[i]; ez = m->aZ[i] - m->aZ0[i];
+    m->aX[i] = x; m->aY[i] = y; m->aZ[i] = z;
+    m->aDX[i] = ddx; m->aDY[i] = ddy; m->aDZ[i] = ddz;
+    if (m->track_energy) m->mEgrav[i] -= m->mGX[i] * ddx + m->mGY[i] * ddy + m->mGZ[i] * ddz;
+    ex = x - m->aX0[i]; ey = y - m->aY0[i]; ez = z - m->aZ0[i];
     {
         const md_real d2 = ex * ex + ey * ey + ez * ez, s2 = dx * dx + dy * dy + dz * dz;
         /* the watchdog's signal: not finite, a step over half the search
            margin, or out of the domain reads as a huge drift, and md_step
            asks md__watch what it was */
         if (m->watchdog && (!(d2 < MD__WATCH_FLAG) || 4 * s2 > (md_real)(m->dSide * m->dSide) ||
-                            (m->domain_on && (m->aX[i] < m->domain[0] || m->aX[i] > m->domain[3] ||
-                                              m->aY[i] < m->domain[1] || m->aY[i] > m->domain[4] ||
-                                              m->aZ[i] < m->domain[2] || m->aZ[i] > m->domain[5]))))
+                            (m->domain_on && (x < m->domain[0] || x > m->domain[3] || y < m->domain[1] ||
+                                              y > m->domain[4] || z < m->domain[2] || z > m->domain[5]))))
             return MD__WATCH_FLAG;
         return d2;
     }
+}
+
+/* the first half of the step from the stored motion */
+MD__INLINE md_real md__advance(md_model *m, int i, const int damp, const int MOVES)
+{
+    const md__kin k = md__kin_load(m, i, damp);
+    return md__advance_k(m, i, &k, damp, MOVES);
 }
 
 static int md__team_size(void)
@@ -3146,11 +3198,11 @@ MD__INLINE int md__fast_own(md_model *m, const md__hot *h, int k0, int k1, const
         md__row_book(m, i, &acc, M);
         events += acc.events;
         if (md__direct(h, i, k0, k1)) {
-            md__row_finish(m, i, &acc, dt, damp);
+            const md__kin k = md__row_finish(m, i, &acc, dt, damp);
             if (advance && !m->rowEvent[i]) {
-                const md_real e = md__advance(m, i, damp, 0);
+                const md_real e = md__advance_k(m, i, &k, damp, 0);
                 if (e > *d2) *d2 = e;
-            }
+            } else md__kin_store(m, i, &k);
         }
     }
     return events;
@@ -3164,12 +3216,13 @@ MD__INLINE void md__fast_waiting(md_model *m, const md__hot *h, int k0, int k1, 
     for (i = k0; i < k1; i++)
         if (!md__direct(h, i, k0, k1)) {
             md__row_acc acc;
+            md__kin k;
             md__row_sum(h, i, &acc, S);
-            md__row_finish(m, i, &acc, dt, damp);
+            k = md__row_finish(m, i, &acc, dt, damp);
             if (advance && !m->rowEvent[i]) {
-                const md_real e = md__advance(m, i, damp, 0);
+                const md_real e = md__advance_k(m, i, &k, damp, 0);
                 if (e > *d2) *d2 = e;
-            }
+            } else md__kin_store(m, i, &k);
         }
 }
 
@@ -3179,9 +3232,11 @@ MD__INLINE int md__ref_row(md_model *m, int i, const int damp,
 {
     const md__hot h = md__hot_of(m);
     md__row_acc acc;
+    md__kin k;
     md__row_ref(&h, i, &acc, B, S, C, M);
     md__row_book(m, i, &acc, M);
-    md__row_finish(m, i, &acc, (md_real)m->dT, damp);
+    k = md__row_finish(m, i, &acc, (md_real)m->dT, damp);
+    md__kin_store(m, i, &k);
     return acc.events;
 }
 
