@@ -3116,8 +3116,9 @@ MD__INLINE void md__kin_store(md_model *m, int i, const md__kin *k)
    velocity at the start of the step (and its heat, trapezoid over the
    integrated displacement). mAX.. are cleared: during the force pass they
    collect the fast kernel's forces. MOVES: add the explicit moves aMX.. to
-   the step displacement (else they are zero). Returns the squared
-   displacement since the last neighbour build. */
+   the step displacement (else they are zero; the moves were made in x by
+   md_move). Returns the squared length of the step's change of x, or
+   MD__WATCH_FLAG when the watchdog should look. */
 MD__INLINE md_real md__advance_k(md_model *m, int i, const md__kin *k, const int damp, const int MOVES)
 {
     const md_real dt = (md_real)m->dT, hdt = (md_real)0.5 * dt;
@@ -3127,8 +3128,7 @@ MD__INLINE md_real md__advance_k(md_model *m, int i, const md__kin *k, const int
     const md_real dz = (fix & 4) ? 0 : (k->vz + (md_real)0.5 * k->az * dt) * dt;
     const md_real mx = MOVES ? m->aMX[i] : 0, my = MOVES ? m->aMY[i] : 0, mz = MOVES ? m->aMZ[i] : 0;
     const md_real ddx = mx + dx, ddy = my + dy, ddz = mz + dz;
-    const md_real x = m->aX[i] + dx, y = m->aY[i] + dy, z = m->aZ[i] + dz;
-    md_real ex, ey, ez;
+    const md_real x0 = m->aX[i], y0 = m->aY[i], z0 = m->aZ[i], x = x0 + dx, y = y0 + dy, z = z0 + dz;
     if (damp) {
         const md_real vis = m->mVis[i], vfx = -vis * k->vx, vfy = -vis * k->vy, vfz = -vis * k->vz;
         if (m->track_energy)
@@ -3143,17 +3143,17 @@ MD__INLINE md_real md__advance_k(md_model *m, int i, const md__kin *k, const int
     m->aX[i] = x; m->aY[i] = y; m->aZ[i] = z;
     m->aDX[i] = ddx; m->aDY[i] = ddy; m->aDZ[i] = ddz;
     if (m->track_energy) m->mEgrav[i] -= m->mGX[i] * ddx + m->mGY[i] * ddy + m->mGZ[i] * ddz;
-    ex = x - m->aX0[i]; ey = y - m->aY0[i]; ez = z - m->aZ0[i];
     {
-        const md_real d2 = ex * ex + ey * ey + ez * ez, s2 = dx * dx + dy * dy + dz * dz;
+        const md_real s2 = dx * dx + dy * dy + dz * dz;
         /* the watchdog's signal: not finite, a step over half the search
-           margin, or out of the domain reads as a huge drift, and md_step
-           asks md__watch what it was */
-        if (m->watchdog && (!(d2 < MD__WATCH_FLAG) || 4 * s2 > (md_real)(m->dSide * m->dSide) ||
+           margin, or out of the domain; md_step asks md__watch what it was */
+        if (m->watchdog && (!(4 * s2 <= (md_real)(m->dSide * m->dSide)) ||
                             (m->domain_on && (x < m->domain[0] || x > m->domain[3] || y < m->domain[1] ||
                                               y > m->domain[4] || z < m->domain[2] || z > m->domain[5]))))
             return MD__WATCH_FLAG;
-        return d2;
+        /* the position's change as stored: dx, rounded into x (at most
+           twice |dx| where dx is below the rounding of x) */
+        return (x - x0) * (x - x0) + (y - y0) * (y - y0) + (z - z0) * (z - z0);
     }
 }
 
@@ -3186,7 +3186,7 @@ static int md__team_size(void)
    neighbours came before (same block), higher ones in i's own row, and rows
    of other blocks only pair with waiting rows. Rows in a crack (rowEvent)
    wait until the crack log has read their positions. *d2 gets the largest
-   squared drift of the rows advanced. */
+   squared step of the rows advanced. */
 MD__INLINE int md__fast_own(md_model *m, const md__hot *h, int k0, int k1, const int damp, const int advance,
                             md_real *d2, const int B, const int S, const int C, const int M)
 {
@@ -3276,7 +3276,7 @@ MD__INLINE int md__ref_row(md_model *m, int i, const int damp,
 
 /* the force pass over all rows; returns the number of slots whose bond
    broke. advance: the fast kernel starts the next step in each finished row
-   (the reference kernel never does), *maxd2 gets their largest drift. */
+   (the reference kernel never does), *maxd2 gets their largest squared step. */
 static int md__force_pass(md_model *m, int damp, int advance, md_real *maxd2_out)
 {
     md_real maxd2 = 0;
@@ -3300,25 +3300,41 @@ static int md__force_pass(md_model *m, int damp, int advance, md_real *maxd2_out
 #undef MD__FORCE_CASE
 
 /* the first half of the step for every active (and moved walls); returns
-   the largest squared displacement since the last neighbour build, or
-   MD__WATCH_FLAG when the watchdog should look */
+   the largest squared length of a step, or MD__WATCH_FLAG when the
+   watchdog should look */
 static md_real md__position_pass(md_model *m, int damp)
 {
-    md_real maxd2 = 0;
+    md_real max2 = 0;
     int i;
-    MD__OMP_FOR_MAX(maxd2)
+    MD__OMP_FOR_MAX(max2)
     for (i = 0; i < m->mNum; i++) {
-        const md_real d2 = md__advance(m, i, damp, 1);
-        if (d2 > maxd2) maxd2 = d2;
+        const md_real s2 = md__advance(m, i, damp, 1);
+        if (s2 > max2) max2 = s2;
     }
-    if (m->anyMoved) /* moved walls: their step displacement and drift */
+    if (m->anyMoved) /* moved walls: their step displacement */
         for (i = m->mNum; i < m->aNum - 1; i++) {
-            md_real ex = m->aX[i] - m->aX0[i], ey = m->aY[i] - m->aY0[i], ez = m->aZ[i] - m->aZ0[i];
-            md_real d2 = ex * ex + ey * ey + ez * ez;
+            const md_real s2 = m->aMX[i] * m->aMX[i] + m->aMY[i] * m->aMY[i] + m->aMZ[i] * m->aMZ[i];
             m->aDX[i] = m->aMX[i]; m->aDY[i] = m->aMY[i]; m->aDZ[i] = m->aMZ[i];
-            if (d2 > maxd2) maxd2 = d2;
+            if (s2 > max2) max2 = s2;
         }
-    return maxd2;
+    return max2;
+}
+
+/* the largest squared distance of an element (active or wall) from where it
+   was at the last neighbour build; MD__WATCH_FLAG for one not finite when
+   the watchdog is on */
+static md_real md__drift2(const md_model *m)
+{
+    md_real max2 = 0;
+    int e;
+    MD__OMP_FOR_MAX(max2)
+    for (e = 0; e < m->aNum - 1; e++) {
+        const md_real ex = m->aX[e] - m->aX0[e], ey = m->aY[e] - m->aY0[e], ez = m->aZ[e] - m->aZ0[e];
+        md_real d2 = ex * ex + ey * ey + ez * ez;
+        if (m->watchdog && !(d2 < MD__WATCH_FLAG)) d2 = MD__WATCH_FLAG;
+        if (d2 > max2) max2 = d2;
+    }
+    return max2;
 }
 
 /* The watchdog, when md__advance raised its flag: name the cause and the
@@ -3425,18 +3441,19 @@ static void md__mirror_sync(md_model *m)
 }
 
 /* after a fast pass that advanced: the rows it held back (rowEvent: in a
-   crack) start the next step now; returns the largest drift of all rows */
-static md_real md__advance_rest(md_model *m, int damp, md_real maxd2)
+   crack) start the next step now; returns the largest squared step of all
+   rows (max2: that of the rows advanced in the pass) */
+static md_real md__advance_rest(md_model *m, int damp, md_real max2)
 {
     int i;
     if (m->bFilter)
         for (i = 0; i < m->mNum; i++)
             if (m->rowEvent[i]) {
-                const md_real d2 = md__advance(m, i, damp, 0);
-                if (d2 > maxd2) maxd2 = d2;
+                const md_real s2 = md__advance(m, i, damp, 0);
+                if (s2 > max2) max2 = s2;
                 m->rowEvent[i] = 0;
             }
-    return maxd2;
+    return max2;
 }
 
 static void md__clear_events(md_model *m)
@@ -3501,8 +3518,9 @@ static md_result md__overlap_hook(md_model *m);
 MD_API md_result md_step(md_model *m, int64_t n)
 {
     int64_t k;
-    int i, damp = 0;
-    md_real maxd2;
+    int i, damp = 0, exact = 1;
+    md_real step2;
+    double drift = 0; /* a sum of many small steps: double even with float md_real */
     md_result r;
     if (!m) return MD_ERR_ARG;
     if (n < 0) return md__fail(m, MD_ERR_ARG, "md_step: negative step count %lld", (long long)n);
@@ -3525,16 +3543,33 @@ MD_API md_result md_step(md_model *m, int64_t n)
     if (m->needPrime && (r = md__prime(m)) != MD_OK) return r;
     /* Each step: the first half of Verlet (md__position_pass, or, after the
        first step of a call, done row by row inside the fast force pass), the
-       watchdog if it was flagged, a rebuild if elements drifted more than
-       dSide / 2, the force pass with the second half, the crack log. */
-    maxd2 = md__position_pass(m, damp);
+       watchdog if it was flagged, a rebuild if an element drifted more than
+       dSide / 2 from where it was at the last build, the force pass with
+       the second half, the crack log.
+       The drift is not measured every step: drift bounds it, as the drift
+       measured last (md__drift2) plus the longest step of each step since.
+       Only when the bound passes dSide / 2 is the drift measured again, so
+       a rebuild comes at the same step as if it were measured every step.
+       It is measured in the first step of every call, because between
+       calls the user may have moved elements by hand. */
+    step2 = md__position_pass(m, damp);
     for (k = 0; k < n && r == MD_OK; k++) {
         const int advance = !m->reference_kernel && k + 1 < n;
-        md_real adv2 = 0;
+        md_real adv2 = 0, d2 = 0;
         int events;
-        if (maxd2 >= MD__WATCH_FLAG && (r = md__watch(m)) != MD_OK) break;
+        if (step2 >= MD__WATCH_FLAG && (r = md__watch(m)) != MD_OK) break;
         if (m->watchdog && m->step - m->dtChecked >= 1000 && (r = md__check_dt(m)) != MD_OK) break;
-        if (m->rebuild_every_step || 4 * maxd2 > (md_real)(m->dSide * m->dSide)) {
+        if (!exact) { /* the bound, with room for its own rounding */
+            drift += sqrt((double)step2);
+            exact = 2 * drift > m->dSide * (1 - 1e-4);
+        }
+        if (exact) {
+            d2 = md__drift2(m);
+            if (d2 >= MD__WATCH_FLAG && (r = md__watch(m)) != MD_OK) break;
+            drift = sqrt(d2);
+            exact = 0;
+        }
+        if (m->rebuild_every_step || 4 * d2 > (md_real)(m->dSide * m->dSide)) {
             /* both halves of every pair as they are now: a rebuild keeps
                each row's slots, and may turn a row whose mirrors were left
                for md__mirror_sync into one that sums them */
@@ -3544,15 +3579,16 @@ MD_API md_result md_step(md_model *m, int64_t n)
                              r == MD_ERR_UNSTABLE ? " (an element is not finite)" : "");
                 break; /* positions moved, forces not: the model is mid-step */
             }
+            drift = 0;
         }
         events = md__force_pass(m, damp, advance, &adv2);
         if (events > 0 && md__log_cracks(m) != MD_OK)
             r = md__fail(m, MD_ERR_NOMEM, "md_step: out of memory for the crack log (cracks lost)");
         if (m->anyMoved) md__clear_moves(m);
-        if (advance) maxd2 = md__advance_rest(m, damp, adv2);
+        if (advance) step2 = md__advance_rest(m, damp, adv2);
         else {
             md__clear_events(m);
-            if (k + 1 < n) maxd2 = md__position_pass(m, damp);
+            if (k + 1 < n) step2 = md__position_pass(m, damp);
         }
         m->step++;
         m->time += m->dT;

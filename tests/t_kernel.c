@@ -367,6 +367,29 @@ static void test_loose_variant(int bonded)
     md_model_free(&r);
 }
 
+/* md_step measures the drift from the last build only when its bound (the
+   last measurement plus the longest step of each step since) passes
+   dSide / 2, and always in a call's first step. So one call of 800 steps
+   must rebuild at the same steps as 800 calls of one step, which measure
+   every step: the same rebuild count and the same bits. */
+static void test_drift_bound(void)
+{
+    md_model a, b;
+    int s;
+    TEST("drift measured only when its bound says so: md_step(m, 800) = 800 x md_step(m, 1)");
+    CHECK(tk_loose(&a) == 0 && tk_loose(&b) == 0, "build: %s", a.error);
+    CHECK(md_step(&a, 800) == MD_OK, "run: %s", a.error);
+    for (s = 0; s < 800; s++)
+        if (md_step(&b, 1) != MD_OK) break;
+    CHECK(s == 800, "step %d: %s", s, b.error);
+    /* the scene must rebuild inside the long call, more than once */
+    CHECK(a.nRebuild > 3, "only %d rebuilds", a.nRebuild);
+    CHECK(a.nRebuild == b.nRebuild, "rebuilds %d in one call, %d in single steps", a.nRebuild, b.nRebuild);
+    CHECK(tk_same(&a, &b) && tk_same_slots(&a, &b), "one call and single steps differ");
+    md_model_free(&a);
+    md_model_free(&b);
+}
+
 static void run_kernel_tests(void)
 {
     printf("kernel\n");
@@ -377,4 +400,5 @@ static void run_kernel_tests(void)
     test_bar_breaks();
     test_loose_variant(0);
     test_loose_variant(1);
+    test_drift_bound();
 }
