@@ -23,6 +23,7 @@
    (e.g. --scene all --threads 1,2, the thread sweep) each run is a process
    of its own (its own peak memory), the configurations taken in turn for
    --repeat rounds; then a table of the medians, or with --csv their rows. */
+#define _POSIX_C_SOURCE 200809L /* clock_gettime, popen under -std=c99 (without OpenMP too) */
 #define MATDEM_IMPLEMENTATION
 #include "matdem.h"
 #include <stdio.h>
