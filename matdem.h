@@ -2693,6 +2693,7 @@ typedef struct md__hot {
     md_real dSide;
     int mNum, W;
     int keep_normal;       /* the fast kernel writes nFn, cFilter, tFilter (see md__row_pairs) */
+    int energy;            /* track_energy: the law works out the heats */
     int law;               /* contact_law (section 17) */
     md_contact_fn fn;      /* its callback for MD_LAW_USER */
     void *user;
@@ -2711,6 +2712,7 @@ MD__INLINE md__hot md__hot_of(md_model *m)
     h.cFilter = m->cFilter; h.tFilter = m->tFilter; h.bFilter = m->bFilter; h.nBreak = m->nBreak;
     h.fX = m->mAX; h.fY = m->mAY; h.fZ = m->mAZ; h.rowEvent = m->rowEvent;
     h.dSide = (md_real)m->dSide; h.mNum = m->mNum; h.W = m->nCol; h.keep_normal = 1;
+    h.energy = m->track_energy;
     h.law = m->contact_law; h.fn = m->contact_fn; h.user = m->contact_user;
     return h;
 }
@@ -2866,7 +2868,7 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                 if (brk) {
                     bonded = 0;
                     acc->events++;
-                    if (OWN) {
+                    if (OWN && h->energy) {
                         const md_real e = md__break_heat(h, me, a, j, Kn, Ks, knj, Fn, nx, ny, nz, tx, ty, tz, SHEAR, CLUMP);
                         if (brk == MD_CRACK_TENSILE) acc->heat_tensile += e;
                         else acc->heat_shear += e;
@@ -2878,10 +2880,16 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                 if (t2 > cap * cap) {
                     const md_real k = cap / sqrt(t2);
                     tx *= k; ty *= k; tz *= k;
-                    /* heat = work put into the spring - change of its energy */
-                    if (OWN && Ks > 0)
-                        acc->heat_friction += (md_real)0.5 * ((ox + tx) * ux + (oy + ty) * uy + (oz + tz) * uz) -
-                                              (md_real)0.5 * (tx * tx + ty * ty + tz * tz - ox * ox - oy * oy - oz * oz) / Ks;
+                    /* heat = work put into the spring, (o + t) / 2 . u, less
+                       the change of its energy, (|t|^2 - |o|^2) / 2 Ks =
+                       (t - o) . (t + o) / 2 Ks: the mean force along the
+                       slip, the part of u the spring did not take */
+                    if (OWN && h->energy && Ks > 0) {
+                        const md_real c = 1 / Ks;
+                        acc->heat_friction += (md_real)0.5 * ((ox + tx) * (ux - (tx - ox) * c) +
+                                                              (oy + ty) * (uy - (ty - oy) * c) +
+                                                              (oz + tz) * (uz - (tz - oz) * c));
+                    }
                 }
             }
         }
