@@ -57,6 +57,12 @@
      earlier step of the call (the shear springs nFs* are always current).
      A user contact law may be called more than once for a slot in a step,
      so it must be a function of its inputs.
+     nBall is rebuilt in the step after an element has drifted more than
+     dSide / 2 from where it was at the last build. md_step measures that
+     drift in the first step of each call (so elements moved by hand between
+     calls count) and then only when a bound on it (the last measurement
+     plus the longest step of each step since) passes dSide / 2: the same
+     steps rebuild as if it were measured every step (tested).
 
    Memory (tools/bench, block scene, row width 12): about 990 bytes per
      element for the model's own arrays (md_memory_bytes), of which 660 are
