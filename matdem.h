@@ -1203,6 +1203,11 @@ MD_API md_result md_check_overlaps(md_model *m, double limit, int *i, int *j, do
    on one thread). Each row writes only its own outputs, so the result is
    the same bits either way. The loops use the model pointer m. */
 #define MD__OMP_MIN_ROWS 1024
+/* The loops of every step do not even enter a region below that size: an
+   OpenMP region costs about a microsecond even when its if clause keeps it
+   on one thread (libgomp builds a team each time), which made a step of a
+   two-element model a hundred times its work. */
+#define MD__SMALL(m) ((m)->mNum < MD__OMP_MIN_ROWS)
 #ifdef _OPENMP
 #define MD__OMP_FOR MD__PRAGMA(omp parallel for schedule(static) if (m->mNum >= MD__OMP_MIN_ROWS))
 #define MD__OMP_FOR_MAX(v) \
@@ -3271,6 +3276,10 @@ MD__INLINE int md__ref_row(md_model *m, int i, const int damp,
         if (ref) {                                                                           \
             MD__OMP_FOR_SUM(events)                                                          \
             for (i = 0; i < m->mNum; i++) events += md__ref_row(m, i, damp, B, S, C, M);     \
+        } else if (MD__SMALL(m)) { /* one block, no region: every row is direct */          \
+            md__hot h = md__hot_of(m);                                                       \
+            h.keep_normal = !advance;                                                        \
+            events += md__fast_own(m, &h, 0, h.mNum, damp, advance, &maxd2, B, S, C, M);     \
         } else {                                                                             \
             MD__OMP_PARALLEL_SUM(events)                                                     \
             {                                                                                \
@@ -3320,10 +3329,17 @@ static md_real md__position_pass(md_model *m, int damp)
 {
     md_real max2 = 0;
     int i;
-    MD__OMP_FOR_MAX(max2)
-    for (i = 0; i < m->mNum; i++) {
-        const md_real s2 = md__advance(m, i, damp, 1);
-        if (s2 > max2) max2 = s2;
+    if (MD__SMALL(m))
+        for (i = 0; i < m->mNum; i++) {
+            const md_real s2 = md__advance(m, i, damp, 1);
+            if (s2 > max2) max2 = s2;
+        }
+    else {
+        MD__OMP_FOR_MAX(max2)
+        for (i = 0; i < m->mNum; i++) {
+            const md_real s2 = md__advance(m, i, damp, 1);
+            if (s2 > max2) max2 = s2;
+        }
     }
     if (m->anyMoved) /* moved walls: their step displacement */
         for (i = m->mNum; i < m->aNum - 1; i++) {
@@ -3337,16 +3353,28 @@ static md_real md__position_pass(md_model *m, int damp)
 /* the largest squared distance of an element (active or wall) from where it
    was at the last neighbour build; MD__WATCH_FLAG for one not finite when
    the watchdog is on */
+MD__INLINE md_real md__drift2_of(const md_model *m, int e)
+{
+    const md_real ex = m->aX[e] - m->aX0[e], ey = m->aY[e] - m->aY0[e], ez = m->aZ[e] - m->aZ0[e];
+    const md_real d2 = ex * ex + ey * ey + ez * ez;
+    return m->watchdog && !(d2 < MD__WATCH_FLAG) ? MD__WATCH_FLAG : d2;
+}
+
 static md_real md__drift2(const md_model *m)
 {
     md_real max2 = 0;
     int e;
-    MD__OMP_FOR_MAX(max2)
-    for (e = 0; e < m->aNum - 1; e++) {
-        const md_real ex = m->aX[e] - m->aX0[e], ey = m->aY[e] - m->aY0[e], ez = m->aZ[e] - m->aZ0[e];
-        md_real d2 = ex * ex + ey * ey + ez * ez;
-        if (m->watchdog && !(d2 < MD__WATCH_FLAG)) d2 = MD__WATCH_FLAG;
-        if (d2 > max2) max2 = d2;
+    if (MD__SMALL(m))
+        for (e = 0; e < m->aNum - 1; e++) {
+            const md_real d2 = md__drift2_of(m, e);
+            if (d2 > max2) max2 = d2;
+        }
+    else {
+        MD__OMP_FOR_MAX(max2)
+        for (e = 0; e < m->aNum - 1; e++) {
+            const md_real d2 = md__drift2_of(m, e);
+            if (d2 > max2) max2 = d2;
+        }
     }
     return max2;
 }
@@ -3429,28 +3457,36 @@ static md_result md__alloc_damping(md_model *m)
 
 /* Write every mirror slot from its owner's slot (negated forces, same
    flags): the fast kernel leaves most mirrors for this, once per md_step
-   call, so the model between calls holds both rows exactly (MODEL.md 2). */
-static void md__mirror_sync(md_model *m)
+   call, so the model between calls holds both rows exactly (MODEL.md 2).
+   md__mirror_row: the mirrors of the pairs row i owns. */
+MD__INLINE void md__mirror_row(md_model *m, int i)
 {
     const int W = m->nCol;
+    const size_t base = (size_t)i * W;
+    int s;
+    for (s = md__lower_bound(m->nBall + base, W, i); s < W; s++) {
+        const size_t a = base + s;
+        const int j = m->nBall[a];
+        size_t b;
+        if (j >= m->mNum) continue;
+        b = (size_t)j * W + (m->nMirror ? m->nMirror[a] : md__lower_bound(m->nBall + (size_t)j * W, W, i));
+        m->nFnX[b] = -m->nFnX[a]; m->nFnY[b] = -m->nFnY[a]; m->nFnZ[b] = -m->nFnZ[a];
+        if (m->nFsX) { m->nFsX[b] = -m->nFsX[a]; m->nFsY[b] = -m->nFsY[a]; m->nFsZ[b] = -m->nFsZ[a]; }
+        m->cFilter[b] = m->cFilter[a];
+        m->tFilter[b] = m->tFilter[a];
+        if (m->bFilter) m->bFilter[b] = m->bFilter[a];
+    }
+}
+
+static void md__mirror_sync(md_model *m)
+{
     int i;
     if (!m->nBall) return;
-    MD__OMP_FOR
-    for (i = 0; i < m->mNum; i++) {
-        const size_t base = (size_t)i * W;
-        int s;
-        for (s = md__lower_bound(m->nBall + base, W, i); s < W; s++) {
-            const size_t a = base + s;
-            const int j = m->nBall[a];
-            size_t b;
-            if (j >= m->mNum) continue;
-            b = (size_t)j * W + (m->nMirror ? m->nMirror[a] : md__lower_bound(m->nBall + (size_t)j * W, W, i));
-            m->nFnX[b] = -m->nFnX[a]; m->nFnY[b] = -m->nFnY[a]; m->nFnZ[b] = -m->nFnZ[a];
-            if (m->nFsX) { m->nFsX[b] = -m->nFsX[a]; m->nFsY[b] = -m->nFsY[a]; m->nFsZ[b] = -m->nFsZ[a]; }
-            m->cFilter[b] = m->cFilter[a];
-            m->tFilter[b] = m->tFilter[a];
-            if (m->bFilter) m->bFilter[b] = m->bFilter[a];
-        }
+    if (MD__SMALL(m))
+        for (i = 0; i < m->mNum; i++) md__mirror_row(m, i);
+    else {
+        MD__OMP_FOR
+        for (i = 0; i < m->mNum; i++) md__mirror_row(m, i);
     }
 }
 
