@@ -2952,9 +2952,10 @@ MD__INLINE void md__slot_store(const md__hot *h, size_t a, const md__slot_new *o
         h->tFilter[a] = (unsigned char)(o->bonded && o->Fn > 0);
     }
     if (SHEAR) { h->nFsX[a] = sg * o->tx; h->nFsY[a] = sg * o->ty; h->nFsZ[a] = sg * o->tz; }
-    if (BOND) {
-        h->bFilter[a] = (unsigned char)o->bonded;
-        if (o->brk && sg > 0) h->nBreak[a] = (unsigned char)o->brk; /* logged from this row */
+    if (BOND && o->brk) { /* the law only breaks bonds: bFilter changes on a crack alone (a slot
+                             and its mirror hold the same flag, the one the law read) */
+        h->bFilter[a] = 0;
+        if (sg > 0) h->nBreak[a] = (unsigned char)o->brk; /* logged from this row */
     }
 }
 
