@@ -424,6 +424,7 @@ typedef struct md_model {
     /* internal (md__): capacities, grid, scratch */
     int capA, capM, capCol;
     int needRebuild, needPrime, anyMoved, nRebuild;
+    int uniformK;               /* every element has the same aKN, aKS, aMUp bits (md_step) */
     int *gridStart, *gridIds, *gridCell;
     int gridN[3];
     size_t capGrid, capGridE;
@@ -2721,6 +2722,7 @@ typedef struct md__hot {
     int mNum, W;
     int keep_normal;       /* the fast kernel writes nFn, cFilter, tFilter (see md__row_pairs) */
     int energy;            /* track_energy: the law works out the heats */
+    int uniform;           /* uniformK: a pair's Kn, Ks, mu are the row element's own pair values */
     int law;               /* contact_law (section 17) */
     md_contact_fn fn;      /* its callback for MD_LAW_USER */
     void *user;
@@ -2739,7 +2741,7 @@ MD__INLINE md__hot md__hot_of(md_model *m)
     h.cFilter = m->cFilter; h.tFilter = m->tFilter; h.bFilter = m->bFilter; h.nBreak = m->nBreak;
     h.fX = m->mAX; h.fY = m->mAY; h.fZ = m->mAZ; h.rowEvent = m->rowEvent;
     h.dSide = (md_real)m->dSide; h.mNum = m->mNum; h.W = m->nCol; h.keep_normal = 1;
-    h.energy = m->track_energy;
+    h.energy = m->track_energy; h.uniform = m->uniformK;
     h.law = m->contact_law; h.fn = m->contact_fn; h.user = m->contact_user;
     return h;
 }
@@ -2748,9 +2750,17 @@ MD__INLINE md__hot md__hot_of(md_model *m)
 MD__INLINE md_real md__normal_force(const int LAW, const md_contact_fn fn, void *user, md_real Kn,
                                     md_real Xn, md_real Ri, md_real Rj, md_real kni, md_real knj, int bonded);
 
+/* the pair stiffness of two springs in series, 0 where their sum is not positive */
+MD__INLINE md_real md__pair_k(md_real ki, md_real kj)
+{
+    const md_real sum = ki + kj;
+    return sum > 0 ? ki * kj / sum : 0;
+}
+
 /* the row element's own values, read once per row */
 typedef struct md__self {
     md_real x, y, z, r, kn, ks, mu, bf, fs0, dx, dy, dz, mx, my, mz;
+    md_real Kn, Ks; /* the pair stiffness with an element of the same kn, ks */
 } md__self;
 
 MD__INLINE md__self md__self_of(const md__hot *h, int i)
@@ -2760,6 +2770,7 @@ MD__INLINE md__self md__self_of(const md__hot *h, int i)
     e.kn = h->aKN[i]; e.ks = h->aKS[i]; e.mu = h->aMUp[i]; e.bf = h->aBF[i]; e.fs0 = h->aFS0[i];
     e.dx = h->aDX[i]; e.dy = h->aDY[i]; e.dz = h->aDZ[i];
     e.mx = h->aMX[i]; e.my = h->aMY[i]; e.mz = h->aMZ[i];
+    e.Kn = md__pair_k(e.kn, e.kn); e.Ks = md__pair_k(e.ks, e.ks);
     return e;
 }
 
@@ -2777,13 +2788,6 @@ typedef struct md__row_acc {
     md_real heat_friction, heat_tensile, heat_shear, work;
     int events;
 } md__row_acc;
-
-/* the pair stiffness of two springs in series, 0 where their sum is not positive */
-MD__INLINE md_real md__pair_k(md_real ki, md_real kj)
-{
-    const md_real sum = ki + kj;
-    return sum > 0 ? ki * kj / sum : 0;
-}
 
 /* The normal force on the row element at the start of the step (what the
    last step applied), recomputed from where the pair was then, x - aD (aD:
@@ -2838,7 +2842,7 @@ MD__INLINE md_real md__break_heat(const md__hot *h, const md__self *me, size_t a
    The law for slot a (neighbour j) of the row element me, on the state stored
    in slot a. OWN: this row books the pair's heats and work. Branches are on
    rare events (sliding, breaking), so the common contact is straight code. */
-MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int OWN,
+MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int OWN, const int UNI,
                        md__slot_new *o, md__row_acc *acc,
                        const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
 {
@@ -2856,7 +2860,9 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
         const int comp = Xn < -MD__COMPRESSION_EPS;
         act = comp || bonded0;
         if (act) {
-            const md_real knj = h->aKN[j], Kn = md__pair_k(me->kn, knj);
+            /* uniform: ki = kj and mui = muj, so the pair values are the row's own */
+            const md_real knj = UNI ? me->kn : h->aKN[j];
+            const md_real Kn = UNI ? me->Kn : md__pair_k(me->kn, knj);
             md_real ox = 0, oy = 0, oz = 0, ux = 0, uy = 0, uz = 0, Ks = 0;
             nx = dx * inv; ny = dy * inv; nz = dz * inv;
             Fn = h->law == MD_LAW_LINEAR ? Kn * Xn /* the default, inline */
@@ -2864,7 +2870,7 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                                                             me->kn, knj, bonded0);
             if (SHEAR) {
                 md_real p, un;
-                Ks = md__pair_k(me->ks, h->aKS[j]);
+                Ks = UNI ? me->Ks : md__pair_k(me->ks, h->aKS[j]);
                 /* old shear force turned into the present contact plane */
                 ox = h->nFsX[a]; oy = h->nFsY[a]; oz = h->nFsZ[a];
                 p = ox * nx + oy * ny + oz * nz;
@@ -2883,7 +2889,7 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                     Fn = 0; tx = ty = tz = 0;
                     brk = MD_CRACK_TENSILE;
                 } else if (SHEAR) {
-                    const md_real fric = comp ? -md__minr(me->mu, h->aMUp[j]) * Fn : 0;
+                    const md_real fric = comp ? -(UNI ? me->mu : md__minr(me->mu, h->aMUp[j])) * Fn : 0;
                     const md_real cap = md__minr(me->fs0, h->aFS0[j]) * rate + fric;
                     if (t2 > cap * cap) { /* shear crack: keeps only the frictional part */
                         const md_real keep = comp ? fric / sqrt(t2) : 0;
@@ -2902,7 +2908,7 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                     }
                 }
             } else if (SHEAR) { /* Coulomb sliding (here comp holds) */
-                const md_real cap = -md__minr(me->mu, h->aMUp[j]) * Fn;
+                const md_real cap = -(UNI ? me->mu : md__minr(me->mu, h->aMUp[j])) * Fn;
                 const md_real t2 = tx * tx + ty * ty + tz * tz;
                 if (t2 > cap * cap) {
                     const md_real k = cap / sqrt(t2);
@@ -2988,8 +2994,8 @@ MD__INLINE void md__row_ref(const md__hot *h, int i, md__row_acc *acc,
         const size_t a = base + s;
         const int j = h->nBall[a];
         md__slot_new o;
-        if (j > i) md__law(h, &me, a, 1, &o, acc, BOND, SHEAR, CLUMP, MOVED);
-        else md__law(h, &me, a, 0, &o, acc, BOND, SHEAR, CLUMP, MOVED);
+        if (j > i) md__law(h, &me, a, 1, 0, &o, acc, BOND, SHEAR, CLUMP, MOVED);
+        else md__law(h, &me, a, 0, 0, &o, acc, BOND, SHEAR, CLUMP, MOVED);
         md__slot_store(h, a, &o, 1, BOND, SHEAR, 1);
         acc->fx += o.Fn * o.nx + o.tx;
         acc->fy += o.Fn * o.ny + o.ty;
@@ -3031,8 +3037,8 @@ MD__INLINE int md__direct(const md__hot *h, int j, int k0, int k1)
    h->keep_normal, on the last step of an md_step call, or for a row summed
    after the barrier. That saves a third of the memory traffic of a step;
    the shear springs are written every step. */
-MD__INLINE void md__row_pairs(const md__hot *h, int i, int k0, int k1, md__row_acc *acc,
-                              const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
+MD__INLINE void md__row_pairs_u(const md__hot *h, int i, int k0, int k1, md__row_acc *acc, const int UNI,
+                                const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
 {
     const int W = h->W;
     const size_t base = (size_t)i * W;
@@ -3050,7 +3056,7 @@ MD__INLINE void md__row_pairs(const md__hot *h, int i, int k0, int k1, md__row_a
         const int nrm = normal || !direct; /* the mirror is summed: both halves now */
         md__slot_new o;
         md_real cx, cy, cz;
-        if (!md__law(h, &me, a, 1, &o, acc, BOND, SHEAR, CLUMP, MOVED) && md__slot_idle(h, a, SHEAR, nrm)) continue;
+        if (!md__law(h, &me, a, 1, UNI, &o, acc, BOND, SHEAR, CLUMP, MOVED) && md__slot_idle(h, a, SHEAR, nrm)) continue;
         md__slot_store(h, a, &o, 1, BOND, SHEAR, nrm);
         cx = o.Fn * o.nx + o.tx; cy = o.Fn * o.ny + o.ty; cz = o.Fn * o.nz + o.tz;
         acc->fx += cx; acc->fy += cy; acc->fz += cz;
@@ -3064,6 +3070,15 @@ MD__INLINE void md__row_pairs(const md__hot *h, int i, int k0, int k1, md__row_a
             if (BOND && o.brk) md__mark_event(h->rowEvent, j); /* j waits for the crack log too */
         }
     }
+}
+
+/* the pairs of row i, with the law's shortcut for uniform stiffness and
+   friction (h->uniform) compiled in where it holds */
+MD__INLINE void md__row_pairs(const md__hot *h, int i, int k0, int k1, md__row_acc *acc,
+                              const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
+{
+    if (h->uniform) md__row_pairs_u(h, i, k0, k1, acc, 1, BOND, SHEAR, CLUMP, MOVED);
+    else md__row_pairs_u(h, i, k0, k1, acc, 0, BOND, SHEAR, CLUMP, MOVED);
 }
 
 /* Fast kernel, rows summed after the barrier: the force from the slots, in
@@ -3519,6 +3534,22 @@ static void md__clear_moves(md_model *m)
    the forces at the present positions, with no displacement in the step, so
    shear springs only turn; velocities are left alone. The reference kernel
    does it: every row computes all its slots, mirrors included. */
+/* Do all elements (actives and walls) hold the same bits of aKN, aKS and
+   aMUp? Then a pair's stiffness and friction are the row element's own pair
+   values (the same operations on the same bits), and the law reads none of
+   them for j. Checked in every md_step call: the arrays are the user's. */
+static int md__uniform_k(const md_model *m)
+{
+    const int n = m->aNum - 1;
+    int e;
+    if (n < 1) return 0;
+    for (e = 1; e < n; e++)
+        if (md__real_bits(m->aKN[e]) != md__real_bits(m->aKN[0]) || md__real_bits(m->aKS[e]) != md__real_bits(m->aKS[0]) ||
+            md__real_bits(m->aMUp[e]) != md__real_bits(m->aMUp[0]))
+            return 0;
+    return 1;
+}
+
 static md_result md__prime(md_model *m)
 {
     const int variant = (m->bFilter ? 8 : 0) | (m->nFsX ? 4 : 0) | (m->nClump ? 2 : 0);
@@ -3526,6 +3557,7 @@ static md_result md__prime(md_model *m)
     size_t n = (size_t)m->aNum * sizeof(md_real);
     md_result r = MD_OK;
     memset(m->aDX, 0, n); memset(m->aDY, 0, n); memset(m->aDZ, 0, n);
+    m->uniformK = md__uniform_k(m); /* also reached from md_move_elements */
     MD__OMP_FOR_SUM(events)
     for (i = 0; i < m->mNum; i++) {
         const md__hot h = md__hot_of(m);
@@ -3581,6 +3613,7 @@ MD_API md_result md_step(md_model *m, int64_t n)
                         "call md_set_contact_law");
     if (m->overlapCheck && (r = md__overlap_hook(m)) != MD_OK) return r;
     for (i = 0; i < m->mNum && !damp; i++) damp = m->mVis[i] != 0;
+    m->uniformK = md__uniform_k(m);
     if (damp && !m->mVFX && (r = md__alloc_damping(m)) != MD_OK)
         return md__fail(m, r, "md_step: out of memory for the damping force arrays");
     if (m->watchdog && (m->needPrime || m->dT != m->dtCheckedValue) && (r = md__check_dt(m)) != MD_OK) return r;

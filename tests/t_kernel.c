@@ -390,6 +390,41 @@ static void test_drift_bound(void)
     md_model_free(&b);
 }
 
+/* The uniform shortcut (one material: the law takes a pair's Kn, Ks, mu from
+   the row element alone) against the reference kernel, which never takes
+   it; then one element made stiffer between two md_step calls: md_step must
+   see it and leave the shortcut, or that element's pairs get the old
+   stiffness and the kernels part. */
+static int tk_contacts_of(const md_model *m, int i)
+{
+    int s, n = 0;
+    for (s = 0; s < m->nCol; s++) n += m->cFilter[(size_t)i * m->nCol + s];
+    return n;
+}
+
+static void test_uniform_shortcut(void)
+{
+    md_model f, r;
+    int i, e;
+    TEST("uniform stiffness shortcut: same bits as the reference, and left when an element changes");
+    CHECK(tk_scene(&f) == 0 && tk_scene(&r) == 0, "build: %s", f.error);
+    r.reference_kernel = 1;
+    CHECK(tk_run(&f, 300) == 0 && tk_run(&r, 300) == 0, "run: %s / %s", f.error, r.error);
+    CHECK(f.uniformK == 1, "one material, but the shortcut is off");
+    CHECK(tk_same(&f, &r), "fast (shortcut) and reference differ");
+    /* the element with the most contact slots, so the change matters */
+    for (e = 0, i = 1; i < f.mNum; i++)
+        if (tk_contacts_of(&f, i) > tk_contacts_of(&f, e)) e = i;
+    CHECK(tk_contacts_of(&f, e) > 0, "no contacts after 300 steps");
+    f.aKN[e] *= 1.5; r.aKN[e] *= 1.5;
+    f.aKS[e] *= 0.5; r.aKS[e] *= 0.5;
+    CHECK(tk_run(&f, 300) == 0 && tk_run(&r, 300) == 0, "run on: %s / %s", f.error, r.error);
+    CHECK(f.uniformK == 0, "element %d is stiffer, but the shortcut is still on", e);
+    CHECK(tk_same(&f, &r), "fast and reference differ after the change");
+    md_model_free(&f);
+    md_model_free(&r);
+}
+
 static void run_kernel_tests(void)
 {
     printf("kernel\n");
@@ -401,4 +436,5 @@ static void run_kernel_tests(void)
     test_loose_variant(0);
     test_loose_variant(1);
     test_drift_bound();
+    test_uniform_shortcut();
 }
