@@ -2760,7 +2760,7 @@ MD__INLINE md_real md__pair_k(md_real ki, md_real kj)
 /* the row element's own values, read once per row */
 typedef struct md__self {
     md_real x, y, z, r, kn, ks, mu, bf, fs0, dx, dy, dz, mx, my, mz;
-    md_real Kn, Ks; /* the pair stiffness with an element of the same kn, ks */
+    md_real Kn, Ks, iKs; /* the pair stiffness with an element of the same kn, ks; 1 / Ks */
 } md__self;
 
 MD__INLINE md__self md__self_of(const md__hot *h, int i)
@@ -2770,7 +2770,7 @@ MD__INLINE md__self md__self_of(const md__hot *h, int i)
     e.kn = h->aKN[i]; e.ks = h->aKS[i]; e.mu = h->aMUp[i]; e.bf = h->aBF[i]; e.fs0 = h->aFS0[i];
     e.dx = h->aDX[i]; e.dy = h->aDY[i]; e.dz = h->aDZ[i];
     e.mx = h->aMX[i]; e.my = h->aMY[i]; e.mz = h->aMZ[i];
-    e.Kn = md__pair_k(e.kn, e.kn); e.Ks = md__pair_k(e.ks, e.ks);
+    e.Kn = md__pair_k(e.kn, e.kn); e.Ks = md__pair_k(e.ks, e.ks); e.iKs = e.Ks > 0 ? 1 / e.Ks : 0;
     return e;
 }
 
@@ -2912,17 +2912,18 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                 const md_real t2 = tx * tx + ty * ty + tz * tz;
                 if (t2 > cap * cap) {
                     const md_real k = cap / sqrt(t2);
-                    tx *= k; ty *= k; tz *= k;
                     /* heat = work put into the spring, (o + t) / 2 . u, less
-                       the change of its energy, (|t|^2 - |o|^2) / 2 Ks =
-                       (t - o) . (t + o) / 2 Ks: the mean force along the
-                       slip, the part of u the spring did not take */
+                       the change of its energy, (|t|^2 - |o|^2) / 2 Ks. With
+                       t = k t' (t' the trial force, |t'|^2 = t2) that is
+                       (o . u + k t' . u - (cap^2 - |o|^2) / Ks) / 2, as
+                       k^2 t2 = cap^2: only one product waits for k */
                     if (OWN && h->energy && Ks > 0) {
-                        const md_real c = 1 / Ks;
-                        acc->heat_friction += (md_real)0.5 * ((ox + tx) * (ux - (tx - ox) * c) +
-                                                              (oy + ty) * (uy - (ty - oy) * c) +
-                                                              (oz + tz) * (uz - (tz - oz) * c));
+                        const md_real c = UNI ? me->iKs : 1 / Ks;
+                        const md_real ou = ox * ux + oy * uy + oz * uz, tu = tx * ux + ty * uy + tz * uz;
+                        const md_real e0 = ou + (ox * ox + oy * oy + oz * oz - cap * cap) * c;
+                        acc->heat_friction += (md_real)0.5 * (e0 + k * tu);
                     }
+                    tx *= k; ty *= k; tz *= k;
                 }
             }
         }

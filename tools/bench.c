@@ -13,7 +13,9 @@
      slope   about 4 NX^3 elements in irregular clumps of 2..8 sliding down
              a 30 degree plane of walls (bonds, shear, clump overlaps)
    Usage: bench [--scene S[,S...]|all] [--nx 20] [--threads T[,T...]] [--steps 1000]
-                [--repeat 3] [--csv] [--law linear|hertz|user]
+                [--repeat 3] [--csv] [--law linear|hertz|user] [--energy 0|1]
+   --energy 0 runs the block without the energy budget (track_energy = 0,
+   the work LAMMPS does: no heats); the default 1 keeps it, as MatDEM does.
    --law picks the normal contact law: the built-in linear one (default),
    Hertz, or the linear law written as a user callback (the cost of the
    callback interface itself).
@@ -68,16 +70,17 @@ static int cmp_double(const void *a, const void *b)
 static const char *const SCENES[] = {"block", "bonded", "pile", "slope"};
 enum { NSCENES = 4 };
 
-static int build_scene(md_model *m, const char *scene, int nx)
+static int build_scene(md_model *m, const char *scene, int nx, int energy)
 {
-    if (!strcmp(scene, "block")) return build_block(m, nx, 1, 1);
+    if (!strcmp(scene, "block")) return build_block(m, nx, 1, energy);
     if (!strcmp(scene, "bonded")) return build_bonded(m, nx);
     if (!strcmp(scene, "pile")) return build_pile(m, nx);
     return build_slope(m, nx);
 }
 
 /* one configuration in this process: median of repeat runs, one output line */
-static int run_one(const char *scene, const char *law, int nx, int threads, long steps, int repeat, int csv)
+static int run_one(const char *scene, const char *law, int nx, int threads, long steps, int repeat, int csv,
+                   int energy)
 {
     double sec[32], t, med;
     md_model m;
@@ -89,7 +92,7 @@ static int run_one(const char *scene, const char *law, int nx, int threads, long
 #endif
     if (csv) printf("scene,elements,threads,steps,seconds,element_steps_per_s,peak_rss_bytes,model_bytes,law\n");
     for (r = 0; r < repeat; r++) {
-        if (build_scene(&m, scene, nx)) { fprintf(stderr, "bench: could not build the scene: %s\n", m.error); return 1; }
+        if (build_scene(&m, scene, nx, energy)) { fprintf(stderr, "bench: could not build the scene: %s\n", m.error); return 1; }
         if (!strcmp(law, "hertz")) md_set_contact_law(&m, MD_LAW_HERTZ, NULL, NULL);
         if (!strcmp(law, "user")) md_set_contact_law(&m, MD_LAW_USER, linear_fn, NULL);
         t = now();
@@ -128,7 +131,7 @@ int main(int argc, char **argv)
     char scene_arg[256] = "block", thread_arg[64] = "1";
     const char *law = "linear";
     char *scenes[8], *tlist[8];
-    int nx = 20, repeat = 3, csv = 0, a, ns, nt, si, ti, k;
+    int nx = 20, repeat = 3, csv = 0, energy = 1, a, ns, nt, si, ti, k;
     long steps = 1000;
     for (a = 1; a < argc; a++) {
         if (!strcmp(argv[a], "--scene") && a + 1 < argc) snprintf(scene_arg, sizeof scene_arg, "%s", argv[++a]);
@@ -138,9 +141,10 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[a], "--repeat") && a + 1 < argc) repeat = atoi(argv[++a]);
         else if (!strcmp(argv[a], "--csv")) csv = 1;
         else if (!strcmp(argv[a], "--law") && a + 1 < argc) law = argv[++a];
+        else if (!strcmp(argv[a], "--energy") && a + 1 < argc) energy = atoi(argv[++a]);
         else {
             fprintf(stderr, "usage: bench [--scene block|bonded|pile|slope[,...]|all] [--nx N] [--threads T[,T...]] "
-                            "[--steps S] [--repeat K] [--law linear|hertz|user] [--csv]\n");
+                            "[--steps S] [--repeat K] [--law linear|hertz|user] [--energy 0|1] [--csv]\n");
             return 2;
         }
     }
@@ -149,6 +153,11 @@ int main(int argc, char **argv)
     if (nx < 2 || steps < 1) { fprintf(stderr, "bench: --nx must be >= 2 and --steps >= 1\n"); return 2; }
     if (strcmp(law, "linear") && strcmp(law, "hertz") && strcmp(law, "user")) {
         fprintf(stderr, "bench: unknown law '%s' (linear, hertz, user)\n", law);
+        return 2;
+    }
+    if (energy != 0 && energy != 1) { fprintf(stderr, "bench: --energy must be 0 or 1\n"); return 2; }
+    if (!energy && strcmp(scene_arg, "block")) {
+        fprintf(stderr, "bench: --energy 0 is for the block scene alone (the others keep their budget)\n");
         return 2;
     }
     if (!strcmp(scene_arg, "all")) {
@@ -162,7 +171,7 @@ int main(int argc, char **argv)
     }
     for (ti = 0; ti < nt; ti++)
         if (atoi(tlist[ti]) < 1) { fprintf(stderr, "bench: bad thread count '%s'\n", tlist[ti]); return 2; }
-    if (ns == 1 && nt == 1) return run_one(scenes[0], law, nx, atoi(tlist[0]), steps, repeat, csv);
+    if (ns == 1 && nt == 1) return run_one(scenes[0], law, nx, atoi(tlist[0]), steps, repeat, csv, energy);
 
     /* The sweep: every configuration in a process of its own, one run at a
        time, taking the configurations in turn for --repeat rounds, so load
@@ -181,8 +190,8 @@ int main(int argc, char **argv)
                 long st;
                 double sec, rate = 0;
                 si = k / nt; ti = k % nt;
-                snprintf(cmd, sizeof cmd, "'%s' --scene %s --threads %s --nx %d --steps %ld --repeat 1 --law %s --csv",
-                         argv[0], scenes[si], tlist[ti], nx, steps, law);
+                snprintf(cmd, sizeof cmd, "'%s' --scene %s --threads %s --nx %d --steps %ld --repeat 1 --law %s --energy %d --csv",
+                         argv[0], scenes[si], tlist[ti], nx, steps, law, energy);
                 if (!(p = popen(cmd, "r"))) { fprintf(stderr, "bench: cannot run %s\n", cmd); return 1; }
                 while (fgets(buf, sizeof buf, p))
                     if (strncmp(buf, "scene,", 6) &&
