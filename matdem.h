@@ -3107,12 +3107,12 @@ MD__INLINE void md__row_sum(const md__hot *h, int i, md__row_acc *acc, const int
    9. Stepping: damping, velocity Verlet, time step, balance
    ========================================================================== */
 /* the heats and move work row i owns, into its element's accounts */
-MD__INLINE void md__row_book(md_model *m, int i, const md__row_acc *acc, const int MOVED)
+MD__INLINE void md__row_book(md_model *m, int i, const md__row_acc *acc, const int BOND, const int MOVED)
 {
     if (m->track_energy) { /* adding 0 changes nothing: skip the rare heats' memory */
         if (acc->heat_friction != 0) m->mHeat[MD_HEAT_FRICTION][i] += acc->heat_friction;
-        if (acc->heat_tensile != 0) m->mHeat[MD_HEAT_TENSILE][i] += acc->heat_tensile;
-        if (acc->heat_shear != 0) m->mHeat[MD_HEAT_SHEAR][i] += acc->heat_shear;
+        if (BOND && acc->heat_tensile != 0) m->mHeat[MD_HEAT_TENSILE][i] += acc->heat_tensile;
+        if (BOND && acc->heat_shear != 0) m->mHeat[MD_HEAT_SHEAR][i] += acc->heat_shear;
         if (MOVED) /* body force against an explicit move of this element */
             m->mWork[i] += acc->work - (m->mGX[i] * m->aMX[i] + m->mGY[i] * m->aMY[i] + m->mGZ[i] * m->aMZ[i]);
     }
@@ -3260,7 +3260,7 @@ MD__INLINE int md__fast_own(md_model *m, const md__hot *h, int k0, int k1, const
     for (i = k0; i < k1; i++) {
         md__row_acc acc;
         md__row_pairs(h, i, k0, k1, &acc, B, S, C, M);
-        md__row_book(m, i, &acc, M);
+        md__row_book(m, i, &acc, B, M);
         events += acc.events;
         if (md__direct(h, i, k0, k1)) md__row_end(m, i, &acc, dt, damp, advance, d2);
     }
@@ -3287,7 +3287,7 @@ MD__INLINE int md__ref_row(md_model *m, int i, const int damp,
     const md__hot h = md__hot_of(m);
     md__row_acc acc;
     md__row_ref(&h, i, &acc, B, S, C, M);
-    md__row_book(m, i, &acc, M);
+    md__row_book(m, i, &acc, B, M);
     md__row_end(m, i, &acc, (md_real)m->dT, damp, 0, NULL);
     return acc.events;
 }
@@ -3576,7 +3576,7 @@ static md_result md__prime(md_model *m)
         case 12: md__row_ref(&h, i, &acc, 1, 1, 0, 0); break;
         default: md__row_ref(&h, i, &acc, 1, 1, 1, 0); break;
         }
-        md__row_book(m, i, &acc, 0);
+        md__row_book(m, i, &acc, 1, 0); /* any variant: book what the law gave */
         if (m->mVFX) { m->mVFX[i] = vfx; m->mVFY[i] = vfy; m->mVFZ[i] = vfz; }
         else vfx = vfy = vfz = 0; /* no damping arrays: no damping yet */
         m->mAX[i] = (fix & 1) ? 0 : (acc.fx + vfx + m->mGX[i]) * im;
