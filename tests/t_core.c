@@ -453,8 +453,10 @@ static void test_renumber_physics(void)
        touches no wall, so no bond becomes a wall-wall pair) */
     fixed = nm - 6;
     md_add_fix_id(&a, 'X', 1, &fixed); md_add_fix_id(&a, 'Y', 1, &fixed); md_add_fix_id(&a, 'Z', 1, &fixed);
-    md_connect_all(&a, 0); md_connect_all(&b, 0);
-    CHECK(md_bond_count(&a) > 20, "a landed heap has bonds: %lld", (long long)md_bond_count(&a));
+    /* bond the pairs within 0.05 R: the heap still rocks, so the contacts
+       of the moment (gap <= 0) are too few to count on */
+    md_connect_all(&a, 0.05 * 0.005); md_connect_all(&b, 0.05 * 0.005);
+    CHECK(md_bond_count(&a) > 60, "a landed heap has bonds: %lld", (long long)md_bond_count(&a));
     CHECK(md_define_wall_element(&b, 1, &fixed, old2new) == MD_OK, "define wall: %s", b.error);
     CHECK(b.mNum == nm - 1 && old2new[fixed] == nm - 1 && old2new[fixed + 1] == fixed && old2new[nm] == nm,
           "ids: %d -> %d, %d -> %d, first wall %d -> %d", fixed, old2new[fixed], fixed + 1, old2new[fixed + 1],
