@@ -2855,7 +2855,10 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
     /* a gap for sure (d^2 above rsum^2 by far more than rounding): no force,
        no square root; otherwise the exact test on Xn */
     if (bonded0 || CLUMP || !(d2 > rsum * rsum * (1 + (md_real)1e-9))) {
-        const md_real L = sqrt(d2), inv = L > 0 ? 1 / L : 0;
+        /* 1 / d^2 does not wait for the square root: the shear turns with
+           it, and 1 / L = L / d^2 costs a product, not a second division
+           after the root (the latency of a pair's chain is what limits) */
+        const md_real i2 = d2 > 0 ? 1 / d2 : 0, L = sqrt(d2), inv = L * i2;
         const md_real gap = L - rsum, Xn = CLUMP ? gap + h->nClump[a] : gap;
         const int comp = Xn < -MD__COMPRESSION_EPS;
         act = comp || bonded0;
@@ -2871,14 +2874,15 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
             if (SHEAR) {
                 md_real p, un;
                 Ks = UNI ? me->Ks : md__pair_k(me->ks, h->aKS[j]);
-                /* old shear force turned into the present contact plane */
+                /* old shear force turned into the present contact plane,
+                   o - (o.d) d / d^2 (= o - (o.n) n) */
                 ox = h->nFsX[a]; oy = h->nFsY[a]; oz = h->nFsZ[a];
-                p = ox * nx + oy * ny + oz * nz;
-                ox -= p * nx; oy -= p * ny; oz -= p * nz;
+                p = (ox * dx + oy * dy + oz * dz) * i2;
+                ox -= p * dx; oy -= p * dy; oz -= p * dz;
                 /* tangential part of j's displacement relative to i in this step */
                 ux = h->aDX[j] - me->dx; uy = h->aDY[j] - me->dy; uz = h->aDZ[j] - me->dz;
-                un = ux * nx + uy * ny + uz * nz;
-                ux -= un * nx; uy -= un * ny; uz -= un * nz;
+                un = (ux * dx + uy * dy + uz * dz) * i2;
+                ux -= un * dx; uy -= un * dy; uz -= un * dz;
                 tx = ox + Ks * ux; ty = oy + Ks * uy; tz = oz + Ks * uz;
             }
             if (BOND && bonded) {
