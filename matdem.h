@@ -104,8 +104,10 @@
    Decisions where MatDEM is silent ((open) in MODEL.md), each tested:
      - pair friction mu = min(aMUp_i, aMUp_j), like Fb and Fs0.
      - shear history: projected onto the current contact plane each step
-       (Fs -= (Fs.n) n). The operation is symmetric in i and j, so rows i and j
-       stay exact opposites; it loses |Fs| only to second order in the rotation.
+       (Fs -= (Fs.n) n, computed as (Fs.d) d / |d|^2 with d the centre
+       offset, which does not wait for the square root). The operation is
+       symmetric in i and j, so rows i and j stay exact opposites; it loses
+       |Fs| only to second order in the rotation.
      - standard dT = min element period / 50, rounded down to one significant
        digit (3.7e-5 -> 3e-5).
      - friction heat = work put into the shear spring minus its change of
@@ -2704,7 +2706,12 @@ static md_result md__log_cracks(md_model *m)
      Same operations on the same values in the same order: the same bits.
    A pair's heats and the work of explicit moves on it are booked to the row
    that owns the pair (the lower id, or the active of a wall pair) in both
-   kernels, so per-element accounts do not depend on the thread count. */
+   kernels, so per-element accounts do not depend on the thread count.
+   Where every element holds the same bits of aKN, aKS and aMUp (one
+   material, the common case; md_step checks in each call), the fast kernel
+   takes a pair's Kn, Ks and mu from the row element (md__law's UNI): the
+   same operations on the same bits, without the loads and divisions. The
+   reference kernel never does, so the tests compare the two. */
 
 /* The arrays the law reads and writes, copied out of the model into a local
    once per pass: a local copy cannot be aliased by the kernel's stores (a
