@@ -33,20 +33,41 @@ have_lmp=0; command -v "$LMP" >/dev/null 2>&1 && [ -f "$DECK" ] && have_lmp=1
 have_mpi=0; [ $have_lmp = 1 ] && command -v mpirun >/dev/null 2>&1 && have_mpi=1
 [ $have_lmp = 1 ] || echo "note: no LAMMPS ($LMP) or no deck ($DECK): ours only" >&2
 
+# One-thread and one-rank runs are pinned to one core (PIN; by default the
+# core that was idlest over the second before the runs, from /proc/stat),
+# so that like runs beside like on the same core: on this shared machine
+# the two cores carry different outside load, and an unpinned run lands on
+# either (single runs of one binary differed by 1.35x that way).
+idlest_core() {
+    [ -r /proc/stat ] || { echo 0; return; }
+    local a b
+    a=$(grep '^cpu[0-9]' /proc/stat)
+    sleep 1
+    b=$(grep '^cpu[0-9]' /proc/stat)
+    paste <(echo "$a") <(echo "$b") | awk '{ n = NF / 2; idle = $(n + 5) - $5;
+        if (NR == 1 || idle > best) { best = idle; core = substr($1, 4) } } END { print core }'
+}
+PIN=${PIN:-$(idlest_core)}
+pin=""
+pin_core=none
+command -v taskset >/dev/null 2>&1 && { pin="taskset -c $PIN"; pin_core=$PIN; }
+
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 
 # element-steps/s of one run of ours (threads $1; energy budget $2, default
 # on as in MatDEM), from the CSV line
 ours() {
-    "$BENCH" --nx "$NX" --steps "$STEPS" --threads "$1" --energy "${2:-1}" --repeat 1 --csv |
+    local p=""
+    [ "$1" = 1 ] && p=$pin
+    $p "$BENCH" --nx "$NX" --steps "$STEPS" --threads "$1" --energy "${2:-1}" --repeat 1 --csv |
         awk -F, 'NR == 2 { print $6 }'
 }
 # element-steps/s of one LAMMPS run: N * steps / loop time
 lammps() {
     local out
     if [ "$1" = 1 ]; then
-        out=$(OMP_NUM_THREADS=1 "$LMP" -in "$DECK" -var NX "$NX" -var STEPS "$STEPS" -log none 2>&1)
+        out=$(OMP_NUM_THREADS=1 $pin "$LMP" -in "$DECK" -var NX "$NX" -var STEPS "$STEPS" -log none 2>&1)
     else
         out=$(OMP_NUM_THREADS=1 mpirun --allow-run-as-root -np "$1" "$LMP" -in "$DECK" -var NX "$NX" -var STEPS "$STEPS" -log none 2>&1)
     fi
@@ -86,10 +107,10 @@ read -r big_n big_rss big_model <<<"$mem"
 
 awk -v nx="$NX" -v steps="$STEPS" -v runs="$RUNS" -v o1="$o1" -v o2="$o2" -v l1="$l1" -v l2="$l2" \
     -v b1="$b1" -v b2="$b2" -v bl1="$bl1" -v bl2="$bl2" -v r1="$r1" -v r2="$r2" \
-    -v o1e="$o1e" -v b1e="$b1e" -v r1e="$r1e" \
+    -v o1e="$o1e" -v b1e="$b1e" -v r1e="$r1e" -v pin_core="$pin_core" \
     -v bn="$big_n" -v br="$big_rss" -v bm="$big_model" -v bx="$BIG" 'BEGIN {
     n = 4 * nx * nx * nx
-    printf "block NX=%d (%d spheres), %d steps, median of %d interleaved runs\n\n", nx, n, steps, runs
+    printf "block NX=%d (%d spheres), %d steps, median of %d interleaved runs; one-thread runs on core %s\n\n", nx, n, steps, runs, pin_core
     printf "| code | element-steps/s | vs LAMMPS 1 rank | vs own 1 thread/rank |\n|---|---|---|---|\n"
     printf "| matdem.h, 1 thread | %.3g | %s | 1 |\n", o1, (l1 > 0 ? sprintf("%.2f", o1 / l1) : "-")
     printf "| matdem.h, 1 thread, no energy budget (LAMMPS keeps none) | %.3g | %s | %.2f |\n", o1e,
