@@ -3541,11 +3541,6 @@ static void md__clear_moves(md_model *m)
     m->anyMoved = 0;
 }
 
-/* Velocity Verlet needs the acceleration at the start. After the model
-   changed (elements, bonds, materials, gravity, fixed DOF) compute it from
-   the forces at the present positions, with no displacement in the step, so
-   shear springs only turn; velocities are left alone. The reference kernel
-   does it: every row computes all its slots, mirrors included. */
 /* Do all elements (actives and walls) hold the same bits of aKN, aKS and
    aMUp? Then a pair's stiffness and friction are the row element's own pair
    values (the same operations on the same bits), and the law reads none of
@@ -3556,12 +3551,17 @@ static int md__uniform_k(const md_model *m)
     int e;
     if (n < 1) return 0;
     for (e = 1; e < n; e++)
-        if (md__real_bits(m->aKN[e]) != md__real_bits(m->aKN[0]) || md__real_bits(m->aKS[e]) != md__real_bits(m->aKS[0]) ||
-            md__real_bits(m->aMUp[e]) != md__real_bits(m->aMUp[0]))
-            return 0;
+        if (memcmp(&m->aKN[e], &m->aKN[0], sizeof(md_real)) || memcmp(&m->aKS[e], &m->aKS[0], sizeof(md_real)) ||
+            memcmp(&m->aMUp[e], &m->aMUp[0], sizeof(md_real)))
+            return 0; /* bits, not values: the law can tell +0 from -0 */
     return 1;
 }
 
+/* Velocity Verlet needs the acceleration at the start. After the model
+   changed (elements, bonds, materials, gravity, fixed DOF) compute it from
+   the forces at the present positions, with no displacement in the step, so
+   shear springs only turn; velocities are left alone. The reference kernel
+   does it: every row computes all its slots, mirrors included. */
 static md_result md__prime(md_model *m)
 {
     const int variant = (m->bFilter ? 8 : 0) | (m->nFsX ? 4 : 0) | (m->nClump ? 2 : 0);
