@@ -3085,11 +3085,13 @@ MD__INLINE void md__row_pairs_u(const md__hot *h, int i, int k0, int k1, md__row
 }
 
 /* the pairs of row i, with the law's shortcut for uniform stiffness and
-   friction (h->uniform) compiled in where it holds */
+   friction (h->uniform) compiled in where it holds: in the variants without
+   clumps or moves (a second copy of the row loop for every variant made
+   each build of the header a quarter slower, for +1-3 % in the rest) */
 MD__INLINE void md__row_pairs(const md__hot *h, int i, int k0, int k1, md__row_acc *acc,
                               const int BOND, const int SHEAR, const int CLUMP, const int MOVED)
 {
-    if (h->uniform) md__row_pairs_u(h, i, k0, k1, acc, 1, BOND, SHEAR, CLUMP, MOVED);
+    if (!CLUMP && !MOVED && h->uniform) md__row_pairs_u(h, i, k0, k1, acc, 1, BOND, SHEAR, CLUMP, MOVED);
     else md__row_pairs_u(h, i, k0, k1, acc, 0, BOND, SHEAR, CLUMP, MOVED);
 }
 

@@ -410,7 +410,9 @@ static void test_uniform_shortcut(void)
     TEST("uniform stiffness shortcut: same bits as the reference, and left when an element changes");
     CHECK(tk_scene(&f) == 0 && tk_scene(&r) == 0, "build: %s", f.error);
     r.reference_kernel = 1;
-    CHECK(tk_run(&f, 300) == 0 && tk_run(&r, 300) == 0, "run: %s / %s", f.error, r.error);
+    /* md_step alone: no moves, so the kernel takes the shortcut (it is
+       compiled only into the variants without clumps or moves) */
+    CHECK(md_step(&f, 300) == MD_OK && md_step(&r, 300) == MD_OK, "run: %s / %s", f.error, r.error);
     CHECK(f.uniformK == 1, "one material, but the shortcut is off");
     CHECK(tk_same(&f, &r), "fast (shortcut) and reference differ");
     /* the element with the most contact slots, so the change matters */
@@ -419,7 +421,7 @@ static void test_uniform_shortcut(void)
     CHECK(tk_contacts_of(&f, e) > 0, "no contacts after 300 steps");
     f.aKN[e] *= 1.5; r.aKN[e] *= 1.5;
     f.aKS[e] *= 0.5; r.aKS[e] *= 0.5;
-    CHECK(tk_run(&f, 300) == 0 && tk_run(&r, 300) == 0, "run on: %s / %s", f.error, r.error);
+    CHECK(md_step(&f, 300) == MD_OK && md_step(&r, 300) == MD_OK, "run on: %s / %s", f.error, r.error);
     CHECK(f.uniformK == 0, "element %d is stiffer, but the shortcut is still on", e);
     CHECK(tk_same(&f, &r), "fast and reference differ after the change");
     md_model_free(&f);
