@@ -3571,7 +3571,7 @@ static md_result md__prime(md_model *m)
     size_t n = (size_t)m->aNum * sizeof(md_real);
     md_result r = MD_OK;
     memset(m->aDX, 0, n); memset(m->aDY, 0, n); memset(m->aDZ, 0, n);
-    m->uniformK = md__uniform_k(m); /* also reached from md_move_elements */
+    m->uniformK = md__uniform_k(m); /* for md_step and md_move_elements */
     MD__OMP_FOR_SUM(events)
     for (i = 0; i < m->mNum; i++) {
         const md__hot h = md__hot_of(m);
@@ -3627,11 +3627,13 @@ MD_API md_result md_step(md_model *m, int64_t n)
                         "call md_set_contact_law");
     if (m->overlapCheck && (r = md__overlap_hook(m)) != MD_OK) return r;
     for (i = 0; i < m->mNum && !damp; i++) damp = m->mVis[i] != 0;
-    m->uniformK = md__uniform_k(m);
     if (damp && !m->mVFX && (r = md__alloc_damping(m)) != MD_OK)
         return md__fail(m, r, "md_step: out of memory for the damping force arrays");
     if (m->watchdog && (m->needPrime || m->dT != m->dtCheckedValue) && (r = md__check_dt(m)) != MD_OK) return r;
-    if (m->needPrime && (r = md__prime(m)) != MD_OK) return r;
+    if (m->needPrime) {
+        if ((r = md__prime(m)) != MD_OK) return r;
+    } else
+        m->uniformK = md__uniform_k(m); /* (md__prime sets it) the user may have written aKN, aKS, aMUp */
     /* Each step: the first half of Verlet (md__position_pass, or, after the
        first step of a call, done row by row inside the fast force pass), the
        watchdog if it was flagged, a rebuild if an element drifted more than
