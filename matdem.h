@@ -2792,7 +2792,8 @@ typedef struct md__slot_new {
    pairs it owns */
 typedef struct md__row_acc {
     md_real fx, fy, fz;
-    md_real heat_friction, heat_tensile, heat_shear, work;
+    md_real heat_friction;   /* twice the friction heat (md__row_book halves it) */
+    md_real heat_tensile, heat_shear, work;
     int events;
 } md__row_acc;
 
@@ -2924,15 +2925,17 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                 if (t2 > cap * cap) {
                     const md_real k = cap / sqrt(t2);
                     /* heat = work put into the spring, (o + t) / 2 . u, less
-                       the change of its energy, (|t|^2 - |o|^2) / 2 Ks. With
-                       t = k t' (t' the trial force, |t'|^2 = t2) that is
-                       (o . u + k t' . u - (cap^2 - |o|^2) / Ks) / 2, as
-                       k^2 t2 = cap^2: only one product waits for k */
+                       the change of its energy, (|t|^2 - |o|^2) / 2 Ks. The
+                       elastic trial t' = o + Ks u (|t'|^2 = t2) would have
+                       stored all of its work, (o + t') / 2 . u = (t2 -
+                       |o|^2) / 2 Ks; with t = k t' and |t|^2 = cap^2 the
+                       difference is the heat, ((t2 - cap^2) / Ks - (1 - k)
+                       t' . u) / 2: no o terms. md__row_book halves the
+                       row's sum (exact: a power of two) */
                     if (OWN && h->energy && Ks > 0) {
                         const md_real c = UNI ? me->iKs : 1 / Ks;
-                        const md_real ou = ox * ux + oy * uy + oz * uz, tu = tx * ux + ty * uy + tz * uz;
-                        const md_real e0 = ou + (ox * ox + oy * oy + oz * oz - cap * cap) * c;
-                        acc->heat_friction += (md_real)0.5 * (e0 + k * tu);
+                        const md_real tu = tx * ux + ty * uy + tz * uz;
+                        acc->heat_friction += (t2 - cap * cap) * c - (1 - k) * tu;
                     }
                     tx *= k; ty *= k; tz *= k;
                 }
@@ -3123,7 +3126,7 @@ MD__INLINE void md__row_sum(const md__hot *h, int i, md__row_acc *acc, const int
 MD__INLINE void md__row_book(md_model *m, int i, const md__row_acc *acc, const int BOND, const int MOVED)
 {
     if (m->track_energy) { /* adding 0 changes nothing: skip the rare heats' memory */
-        if (acc->heat_friction != 0) m->mHeat[MD_HEAT_FRICTION][i] += acc->heat_friction;
+        if (acc->heat_friction != 0) m->mHeat[MD_HEAT_FRICTION][i] += (md_real)0.5 * acc->heat_friction;
         if (BOND && acc->heat_tensile != 0) m->mHeat[MD_HEAT_TENSILE][i] += acc->heat_tensile;
         if (BOND && acc->heat_shear != 0) m->mHeat[MD_HEAT_SHEAR][i] += acc->heat_shear;
         if (MOVED) /* body force against an explicit move of this element */
