@@ -2709,9 +2709,17 @@ static md_result md__log_cracks(md_model *m)
    kernels, so per-element accounts do not depend on the thread count.
    Where every element holds the same bits of aKN, aKS and aMUp (one
    material, the common case; md_step checks in each call), the fast kernel
-   takes a pair's Kn, Ks and mu from the row element (md__law's UNI): the
-   same operations on the same bits, without the loads and divisions. The
+   takes a pair's Kn, Ks and mu from values worked out once per pass
+   (md__hot's uKn.., md__law's UNI): the same bits, without the loads and
+   divisions. The
    reference kernel never does, so the tests compare the two. */
+
+/* the pair stiffness of two springs in series, 0 where their sum is not positive */
+MD__INLINE md_real md__pair_k(md_real ki, md_real kj)
+{
+    const md_real sum = ki + kj;
+    return sum > 0 ? ki * kj / sum : 0;
+}
 
 /* The arrays the law reads and writes, copied out of the model into a local
    once per pass: a local copy cannot be aliased by the kernel's stores (a
@@ -2729,7 +2737,8 @@ typedef struct md__hot {
     int mNum, W;
     int keep_normal;       /* the fast kernel writes nFn, cFilter, tFilter (see md__row_pairs) */
     int energy;            /* track_energy: the law works out the heats */
-    int uniform;           /* uniformK: a pair's Kn, Ks, mu are the row element's own pair values */
+    int uniform;           /* uniformK: every pair has the values below */
+    md_real uKn, uKs, uiKs, umu; /* with uniform: pair stiffnesses of two equal elements, 1 / uKs, mu */
     int law;               /* contact_law (section 17) */
     md_contact_fn fn;      /* its callback for MD_LAW_USER */
     void *user;
@@ -2748,7 +2757,12 @@ MD__INLINE md__hot md__hot_of(md_model *m)
     h.cFilter = m->cFilter; h.tFilter = m->tFilter; h.bFilter = m->bFilter; h.nBreak = m->nBreak;
     h.fX = m->mAX; h.fY = m->mAY; h.fZ = m->mAZ; h.rowEvent = m->rowEvent;
     h.dSide = (md_real)m->dSide; h.mNum = m->mNum; h.W = m->nCol; h.keep_normal = 1;
-    h.energy = m->track_energy; h.uniform = m->uniformK;
+    h.energy = m->track_energy; h.uniform = m->uniformK && m->aNum > 0;
+    h.uKn = h.uKs = h.uiKs = h.umu = 0;
+    if (h.uniform) { /* once per pass, not per row */
+        h.uKn = md__pair_k(m->aKN[0], m->aKN[0]); h.uKs = md__pair_k(m->aKS[0], m->aKS[0]);
+        h.uiKs = h.uKs > 0 ? 1 / h.uKs : 0; h.umu = m->aMUp[0];
+    }
     h.law = m->contact_law; h.fn = m->contact_fn; h.user = m->contact_user;
     return h;
 }
@@ -2757,17 +2771,9 @@ MD__INLINE md__hot md__hot_of(md_model *m)
 MD__INLINE md_real md__normal_force(const int LAW, const md_contact_fn fn, void *user, md_real Kn,
                                     md_real Xn, md_real Ri, md_real Rj, md_real kni, md_real knj, int bonded);
 
-/* the pair stiffness of two springs in series, 0 where their sum is not positive */
-MD__INLINE md_real md__pair_k(md_real ki, md_real kj)
-{
-    const md_real sum = ki + kj;
-    return sum > 0 ? ki * kj / sum : 0;
-}
-
 /* the row element's own values, read once per row */
 typedef struct md__self {
     md_real x, y, z, r, kn, ks, mu, bf, fs0, dx, dy, dz, mx, my, mz;
-    md_real Kn, Ks, iKs; /* the pair stiffness with an element of the same kn, ks; 1 / Ks */
 } md__self;
 
 MD__INLINE md__self md__self_of(const md__hot *h, int i)
@@ -2777,7 +2783,6 @@ MD__INLINE md__self md__self_of(const md__hot *h, int i)
     e.kn = h->aKN[i]; e.ks = h->aKS[i]; e.mu = h->aMUp[i]; e.bf = h->aBF[i]; e.fs0 = h->aFS0[i];
     e.dx = h->aDX[i]; e.dy = h->aDY[i]; e.dz = h->aDZ[i];
     e.mx = h->aMX[i]; e.my = h->aMY[i]; e.mz = h->aMZ[i];
-    e.Kn = md__pair_k(e.kn, e.kn); e.Ks = md__pair_k(e.ks, e.ks); e.iKs = e.Ks > 0 ? 1 / e.Ks : 0;
     return e;
 }
 
@@ -2871,9 +2876,9 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
         const int comp = Xn < -MD__COMPRESSION_EPS;
         act = comp || bonded0;
         if (act) {
-            /* uniform: ki = kj and mui = muj, so the pair values are the row's own */
+            /* uniform: ki = kj and mui = muj for every pair, so the pass's own (md__hot) */
             const md_real knj = UNI ? me->kn : h->aKN[j];
-            const md_real Kn = UNI ? me->Kn : md__pair_k(me->kn, knj);
+            const md_real Kn = UNI ? h->uKn : md__pair_k(me->kn, knj);
             md_real ox = 0, oy = 0, oz = 0, ux = 0, uy = 0, uz = 0, Ks = 0;
             nx = dx * inv; ny = dy * inv; nz = dz * inv;
             Fn = h->law == MD_LAW_LINEAR ? Kn * Xn /* the default, inline */
@@ -2881,7 +2886,7 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                                                             me->kn, knj, bonded0);
             if (SHEAR) {
                 md_real p, un;
-                Ks = UNI ? me->Ks : md__pair_k(me->ks, h->aKS[j]);
+                Ks = UNI ? h->uKs : md__pair_k(me->ks, h->aKS[j]);
                 /* old shear force turned into the present contact plane,
                    o - (o.d) d / d^2 (= o - (o.n) n) */
                 ox = h->nFsX[a]; oy = h->nFsY[a]; oz = h->nFsZ[a];
@@ -2901,7 +2906,7 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                     Fn = 0; tx = ty = tz = 0;
                     brk = MD_CRACK_TENSILE;
                 } else if (SHEAR) {
-                    const md_real fric = comp ? -(UNI ? me->mu : md__minr(me->mu, h->aMUp[j])) * Fn : 0;
+                    const md_real fric = comp ? -(UNI ? h->umu : md__minr(me->mu, h->aMUp[j])) * Fn : 0;
                     const md_real cap = md__minr(me->fs0, h->aFS0[j]) * rate + fric;
                     if (t2 > cap * cap) { /* shear crack: keeps only the frictional part */
                         const md_real keep = comp ? fric / sqrt(t2) : 0;
@@ -2920,7 +2925,7 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                     }
                 }
             } else if (SHEAR) { /* Coulomb sliding (here comp holds) */
-                const md_real cap = -(UNI ? me->mu : md__minr(me->mu, h->aMUp[j])) * Fn;
+                const md_real cap = -(UNI ? h->umu : md__minr(me->mu, h->aMUp[j])) * Fn;
                 const md_real t2 = tx * tx + ty * ty + tz * tz;
                 if (t2 > cap * cap) {
                     const md_real k = cap / sqrt(t2);
@@ -2933,7 +2938,7 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                        t' . u) / 2: no o terms. md__row_book halves the
                        row's sum (exact: a power of two) */
                     if (OWN && h->energy && Ks > 0) {
-                        const md_real c = UNI ? me->iKs : 1 / Ks;
+                        const md_real c = UNI ? h->uiKs : 1 / Ks;
                         const md_real tu = tx * ux + ty * uy + tz * uz;
                         acc->heat_friction += (t2 - cap * cap) * c - (1 - k) * tu;
                     }
@@ -3547,9 +3552,9 @@ static void md__clear_moves(md_model *m)
 }
 
 /* Do all elements (actives and walls) hold the same bits of aKN, aKS and
-   aMUp? Then a pair's stiffness and friction are the row element's own pair
-   values (the same operations on the same bits), and the law reads none of
-   them for j. Checked in every md_step call: the arrays are the user's. */
+   aMUp? Then every pair's stiffness and friction are those of two copies
+   of element 0 (the same operations on the same bits), worked out once per
+   pass (md__hot_of), and the law reads none of them for j. Checked in every md_step call: the arrays are the user's. */
 static int md__uniform_k(const md_model *m)
 {
     const int n = m->aNum - 1;
