@@ -3556,7 +3556,8 @@ static void md__clear_moves(md_model *m)
 /* Do all elements (actives and walls) hold the same bits of aKN, aKS and
    aMUp? Then every pair's stiffness and friction are those of two copies
    of element 0 (the same operations on the same bits), worked out once per
-   pass (md__hot_of), and the law reads none of them for j. Checked in every md_step call: the arrays are the user's. */
+   pass (md__hot_of), and the law reads none of them for j. Checked in
+   every md_step call: the arrays are the user's. */
 static int md__uniform_k(const md_model *m)
 {
     const int n = m->aNum - 1;
