@@ -2709,12 +2709,11 @@ static md_result md__log_cracks(md_model *m)
    that owns the pair (the lower id, or the active of a wall pair) in both
    kernels, so per-element accounts do not depend on the thread count.
    Where every element holds the same bits of aKN, aKS and aMUp (one
-   material, the common case; md_step checks in each call) and the law is
-   the linear one (so Fn = Kn Xn needs no test of the law), the fast kernel
+   material, the common case; md_step checks in each call), the fast kernel
    takes a pair's Kn, Ks and mu from values worked out once per pass
    (md__hot's uKn.., md__law's UNI): the same bits, without the loads and
-   divisions. The reference kernel never does, so the tests compare the
-   two. */
+   divisions. The
+   reference kernel never does, so the tests compare the two. */
 
 /* the pair stiffness of two springs in series, 0 where their sum is not positive */
 MD__INLINE md_real md__pair_k(md_real ki, md_real kj)
@@ -2739,7 +2738,7 @@ typedef struct md__hot {
     int mNum, W;
     int keep_normal;       /* the fast kernel writes nFn, cFilter, tFilter (see md__row_pairs) */
     int energy;            /* track_energy: the law works out the heats */
-    int uniform;           /* uniformK and the linear law: every pair has the values below */
+    int uniform;           /* uniformK: every pair has the values below */
     md_real uKn, uKs, uiKs, umu; /* with uniform: pair stiffnesses of two equal elements, 1 / uKs, mu */
     int law;               /* contact_law (section 17) */
     md_contact_fn fn;      /* its callback for MD_LAW_USER */
@@ -2759,7 +2758,7 @@ MD__INLINE md__hot md__hot_of(md_model *m)
     h.cFilter = m->cFilter; h.tFilter = m->tFilter; h.bFilter = m->bFilter; h.nBreak = m->nBreak;
     h.fX = m->mAX; h.fY = m->mAY; h.fZ = m->mAZ; h.rowEvent = m->rowEvent;
     h.dSide = (md_real)m->dSide; h.mNum = m->mNum; h.W = m->nCol; h.keep_normal = 1;
-    h.energy = m->track_energy; h.uniform = m->uniformK && m->aNum > 0 && m->contact_law == MD_LAW_LINEAR;
+    h.energy = m->track_energy; h.uniform = m->uniformK && m->aNum > 0;
     h.uKn = h.uKs = h.uiKs = h.umu = 0;
     if (h.uniform) { /* once per pass, not per row */
         h.uKn = md__pair_k(m->aKN[0], m->aKN[0]); h.uKs = md__pair_k(m->aKS[0], m->aKS[0]);
@@ -2883,7 +2882,7 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
             const md_real Kn = UNI ? h->uKn : md__pair_k(me->kn, knj);
             md_real ox = 0, oy = 0, oz = 0, ux = 0, uy = 0, uz = 0, Ks = 0;
             nx = dx * inv; ny = dy * inv; nz = dz * inv;
-            Fn = UNI || h->law == MD_LAW_LINEAR ? Kn * Xn /* the default, inline */
+            Fn = h->law == MD_LAW_LINEAR ? Kn * Xn /* the default, inline */
                                          : md__normal_force(h->law, h->fn, h->user, Kn, Xn, me->r, h->aR[j],
                                                             me->kn, knj, bonded0);
             if (SHEAR) {
