@@ -1087,9 +1087,8 @@ MD_API md_result md_block_test(const md_block_test_desc *t, md_load_result *out,
    a function of its inputs, with no state of its own.
    Cost (tools/bench --law, block scene, 32000 elements, 1 thread, 500
    steps, median of 5 interleaved runs on a shared 2-core machine): Hertz
-   0.63x the time of the linear law (its contacts settle differently), the
-   linear law as a user callback 1.26x (one call per contact; only the
-   linear law takes section 8's shortcut for a single material). */
+   0.62x the time of the linear law (its contacts settle differently), the
+   linear law as a user callback 1.20x (one call per contact). */
 enum { MD_LAW_LINEAR = 0, MD_LAW_HERTZ = 1, MD_LAW_USER = 2 };
 
 struct md_contact_slots {
@@ -2712,8 +2711,8 @@ static md_result md__log_cracks(md_model *m)
    material, the common case; md_step checks in each call), the fast kernel
    takes a pair's Kn, Ks and mu from values worked out once per pass
    (md__hot's uKn.., md__law's UNI): the same bits, without the loads and
-   divisions. The
-   reference kernel never does, so the tests compare the two. */
+   divisions. The reference kernel never does, so the tests compare the
+   two. */
 
 /* the pair stiffness of two springs in series, 0 where their sum is not positive */
 MD__INLINE md_real md__pair_k(md_real ki, md_real kj)
