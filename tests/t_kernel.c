@@ -398,11 +398,11 @@ static int tk_contacts_of(const md_model *m, int i)
     return n;
 }
 
-/* The uniform shortcut (one material: the law takes a pair's Kn, Ks, mu from
-   the row element alone) against the reference kernel, which never takes
-   it; then one element made stiffer between two md_step calls: md_step must
-   see it and leave the shortcut, or that element's pairs get the old
-   stiffness and the kernels part. */
+/* The uniform shortcut (one material: the law takes every pair's Kn, Ks,
+   mu from values worked out once per pass) against the reference kernel,
+   which never takes it; then one element made stiffer between two md_step
+   calls: md_step must see it and leave the shortcut, or that element's
+   pairs get the old stiffness and the kernels part. */
 static void test_uniform_shortcut(void)
 {
     md_model f, r;
