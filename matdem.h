@@ -2879,24 +2879,23 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
             /* uniform: ki = kj and mui = muj for every pair, so the pass's own (md__hot) */
             const md_real knj = UNI ? me->kn : h->aKN[j];
             const md_real Kn = UNI ? h->uKn : md__pair_k(me->kn, knj);
-            md_real ox = 0, oy = 0, oz = 0, ux = 0, uy = 0, uz = 0, Ks = 0;
+            md_real ux = 0, uy = 0, uz = 0, Ks = 0;
             nx = dx * inv; ny = dy * inv; nz = dz * inv;
             Fn = h->law == MD_LAW_LINEAR ? Kn * Xn /* the default, inline */
                                          : md__normal_force(h->law, h->fn, h->user, Kn, Xn, me->r, h->aR[j],
                                                             me->kn, knj, bonded0);
             if (SHEAR) {
-                md_real p, un;
+                md_real p;
                 Ks = UNI ? h->uKs : md__pair_k(me->ks, h->aKS[j]);
-                /* old shear force turned into the present contact plane,
-                   o - (o.d) d / d^2 (= o - (o.n) n) */
-                ox = h->nFsX[a]; oy = h->nFsY[a]; oz = h->nFsZ[a];
-                p = (ox * dx + oy * dy + oz * dz) * i2;
-                ox -= p * dx; oy -= p * dy; oz -= p * dz;
-                /* tangential part of j's displacement relative to i in this step */
+                /* the old shear force o turned into the present contact
+                   plane, plus the spring's stretch by the tangential part
+                   of j's displacement u relative to i in this step: P o +
+                   Ks P u = P (o + Ks u), with P t = t - (t.d) d / d^2 (= t
+                   - (t.n) n), one projection for both */
                 ux = h->aDX[j] - me->dx; uy = h->aDY[j] - me->dy; uz = h->aDZ[j] - me->dz;
-                un = (ux * dx + uy * dy + uz * dz) * i2;
-                ux -= un * dx; uy -= un * dy; uz -= un * dz;
-                tx = ox + Ks * ux; ty = oy + Ks * uy; tz = oz + Ks * uz;
+                tx = h->nFsX[a] + Ks * ux; ty = h->nFsY[a] + Ks * uy; tz = h->nFsZ[a] + Ks * uz;
+                p = (tx * dx + ty * dy + tz * dz) * i2;
+                tx -= p * dx; ty -= p * dy; tz -= p * dz;
             }
             if (BOND && bonded) {
                 const md_real rate = h->nBondRate[a];
@@ -2935,8 +2934,10 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                        stored all of its work, (o + t') / 2 . u = (t2 -
                        |o|^2) / 2 Ks; with t = k t' and |t|^2 = cap^2 the
                        difference is the heat, ((t2 - cap^2) / Ks - (1 - k)
-                       t' . u) / 2: no o terms. md__row_book halves the
-                       row's sum (exact: a power of two) */
+                       t' . u) / 2: no o terms (o, u: their parts in the
+                       plane; t' lies in it, so the whole u gives the same
+                       t' . u). md__row_book halves the row's sum (exact: a
+                       power of two) */
                     if (OWN && h->energy && Ks > 0) {
                         const md_real c = UNI ? h->uiKs : 1 / Ks;
                         const md_real tu = tx * ux + ty * uy + tz * uz;
