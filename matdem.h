@@ -3168,9 +3168,9 @@ MD__INLINE md__kin md__row_finish(const md_model *m, int i, const md__row_acc *f
     const unsigned char fix = m->mFix[i];
     md__kin k;
     k.vfx = damp ? m->mVFX[i] : 0; k.vfy = damp ? m->mVFY[i] : 0; k.vfz = damp ? m->mVFZ[i] : 0;
-    k.ax = (fix & 1) ? 0 : (f->fx + k.vfx + m->mGX[i]) * im;
-    k.ay = (fix & 2) ? 0 : (f->fy + k.vfy + m->mGY[i]) * im;
-    k.az = (fix & 4) ? 0 : (f->fz + k.vfz + m->mGZ[i]) * im;
+    k.ax = (fix & 1) ? 0 : ((damp ? f->fx + k.vfx : f->fx) + m->mGX[i]) * im;
+    k.ay = (fix & 2) ? 0 : ((damp ? f->fy + k.vfy : f->fy) + m->mGY[i]) * im;
+    k.az = (fix & 4) ? 0 : ((damp ? f->fz + k.vfz : f->fz) + m->mGZ[i]) * im;
     k.vx = (fix & 1) ? 0 : m->mVX[i] + (md_real)0.5 * dt * k.ax;
     k.vy = (fix & 2) ? 0 : m->mVY[i] + (md_real)0.5 * dt * k.ay;
     k.vz = (fix & 4) ? 0 : m->mVZ[i] + (md_real)0.5 * dt * k.az;
@@ -3191,15 +3191,17 @@ MD__INLINE void md__kin_store(md_model *m, int i, const md__kin *k)
    integrated displacement). mAX.. are cleared: during the force pass they
    collect the fast kernel's forces. MOVES: add the explicit moves aMX.. to
    the step displacement (else they are zero; the moves were made in x by
-   md_move). Returns the squared length of the step's change of x, or
-   MD__WATCH_FLAG when the watchdog should look. */
-MD__INLINE md_real md__advance_k(md_model *m, int i, const md__kin *k, const int damp, const int MOVES)
+   md_move). FRESH: k comes from md__row_finish, which zeroed the fixed DOF
+   (so x and v stay put without a test here). Returns the squared length of
+   the step's change of x, or MD__WATCH_FLAG when the watchdog should look. */
+MD__INLINE md_real md__advance_k(md_model *m, int i, const md__kin *k, const int damp, const int MOVES,
+                                 const int FRESH)
 {
-    const md_real dt = (md_real)m->dT, hdt = (md_real)0.5 * dt;
-    const unsigned char fix = m->mFix[i];
-    const md_real dx = (fix & 1) ? 0 : (k->vx + (md_real)0.5 * k->ax * dt) * dt;
-    const md_real dy = (fix & 2) ? 0 : (k->vy + (md_real)0.5 * k->ay * dt) * dt;
-    const md_real dz = (fix & 4) ? 0 : (k->vz + (md_real)0.5 * k->az * dt) * dt;
+    const md_real dt = (md_real)m->dT, hdt = (md_real)0.5 * dt; /* hdt a = (a / 2) dt: exact halves */
+    const unsigned char fix = FRESH ? 0 : m->mFix[i];
+    const md_real dx = (fix & 1) ? 0 : (k->vx + hdt * k->ax) * dt;
+    const md_real dy = (fix & 2) ? 0 : (k->vy + hdt * k->ay) * dt;
+    const md_real dz = (fix & 4) ? 0 : (k->vz + hdt * k->az) * dt;
     const md_real mx = MOVES ? m->aMX[i] : 0, my = MOVES ? m->aMY[i] : 0, mz = MOVES ? m->aMZ[i] : 0;
     const md_real ddx = mx + dx, ddy = my + dy, ddz = mz + dz;
     const md_real x0 = m->aX[i], y0 = m->aY[i], z0 = m->aZ[i], x = x0 + dx, y = y0 + dy, z = z0 + dz;
@@ -3235,7 +3237,7 @@ MD__INLINE md_real md__advance_k(md_model *m, int i, const md__kin *k, const int
 MD__INLINE md_real md__advance(md_model *m, int i, const int damp, const int MOVES)
 {
     const md__kin k = md__kin_load(m, i, damp);
-    return md__advance_k(m, i, &k, damp, MOVES);
+    return md__advance_k(m, i, &k, damp, MOVES, 0);
 }
 
 /* the end of row i's step from its contact force, and, when advance and
@@ -3246,7 +3248,7 @@ MD__INLINE void md__row_end(md_model *m, int i, const md__row_acc *acc, const md
 {
     const md__kin k = md__row_finish(m, i, acc, dt, damp);
     if (advance && !m->rowEvent[i]) {
-        const md_real e = md__advance_k(m, i, &k, damp, 0);
+        const md_real e = md__advance_k(m, i, &k, damp, 0, 1);
         if (e > *d2) *d2 = e;
     } else md__kin_store(m, i, &k);
 }
