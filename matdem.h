@@ -2892,12 +2892,12 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                    of j's displacement u relative to i in this step: P o +
                    Ks P u = P (o + Ks u), with P t = t - (t.d) d / d^2 (= t
                    - (t.n) n), one projection for both. The squared
-                   length of the result, t2 = |s|^2 - (s.d)^2 / d^2 (s = o
-                   + Ks u, before the projection), does not wait for the
+                   length of the result, t2 = |t'|^2 - (t'.d)^2 / d^2 (t' =
+                   o + Ks u, before the projection), does not wait for the
                    projection: the slip test and its root start three
                    operations sooner on the pair's longest chain. Its
-                   rounding, about eps |s|^2, is large against t2 only
-                   where the normal part of s dominates; t2 decides the
+                   rounding, about eps |t'|^2, is large against t2 only
+                   where the normal part of t' dominates; t2 decides the
                    slip and scales the projected vector, so a slip keeps
                    |t| = cap to that, and a spring that holds is exact */
                 ux = h->aDX[j] - me->dx; uy = h->aDY[j] - me->dy; uz = h->aDZ[j] - me->dz;
