@@ -2879,38 +2879,28 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
             /* uniform: ki = kj and mui = muj for every pair, so the pass's own (md__hot) */
             const md_real knj = UNI ? me->kn : h->aKN[j];
             const md_real Kn = UNI ? h->uKn : md__pair_k(me->kn, knj);
-            md_real ux = 0, uy = 0, uz = 0, Ks = 0, t2 = 0;
+            md_real ux = 0, uy = 0, uz = 0, Ks = 0;
             nx = dx * inv; ny = dy * inv; nz = dz * inv;
             Fn = h->law == MD_LAW_LINEAR ? Kn * Xn /* the default, inline */
                                          : md__normal_force(h->law, h->fn, h->user, Kn, Xn, me->r, h->aR[j],
                                                             me->kn, knj, bonded0);
             if (SHEAR) {
-                md_real p, q, tt;
+                md_real p;
                 Ks = UNI ? h->uKs : md__pair_k(me->ks, h->aKS[j]);
                 /* the old shear force o turned into the present contact
                    plane, plus the spring's stretch by the tangential part
                    of j's displacement u relative to i in this step: P o +
                    Ks P u = P (o + Ks u), with P t = t - (t.d) d / d^2 (= t
-                   - (t.n) n), one projection for both. The squared
-                   length of the result, t2 = |t'|^2 - (t'.d)^2 / d^2 (t' =
-                   o + Ks u, before the projection), does not wait for the
-                   projection: the slip test and its root start three
-                   operations sooner on the pair's longest chain. Its
-                   rounding, about eps |t'|^2, is large against t2 only
-                   where the normal part of t' dominates; t2 decides the
-                   slip and scales the projected vector, so a slip keeps
-                   |t| = cap to that, and a spring that holds is exact */
+                   - (t.n) n), one projection for both */
                 ux = h->aDX[j] - me->dx; uy = h->aDY[j] - me->dy; uz = h->aDZ[j] - me->dz;
                 tx = h->nFsX[a] + Ks * ux; ty = h->nFsY[a] + Ks * uy; tz = h->nFsZ[a] + Ks * uz;
-                q = tx * dx + ty * dy + tz * dz;
-                tt = tx * tx + ty * ty + tz * tz;
-                p = q * i2;
-                t2 = tt - (q * q) * i2;
+                p = (tx * dx + ty * dy + tz * dz) * i2;
                 tx -= p * dx; ty -= p * dy; tz -= p * dz;
             }
             if (BOND && bonded) {
                 const md_real rate = h->nBondRate[a];
                 const md_real Fb = md__minr(me->bf, h->aBF[j]) * rate;
+                const md_real t2 = tx * tx + ty * ty + tz * tz;
                 if (Fn >= Fb || gap > h->dSide) { /* tensile crack: it lets go of everything */
                     Fn = 0; tx = ty = tz = 0;
                     brk = MD_CRACK_TENSILE;
@@ -2935,6 +2925,7 @@ MD__INLINE int md__law(const md__hot *h, const md__self *me, size_t a, const int
                 }
             } else if (SHEAR) { /* Coulomb sliding (here comp holds) */
                 const md_real cap = -(UNI ? h->umu : md__minr(me->mu, h->aMUp[j])) * Fn;
+                const md_real t2 = tx * tx + ty * ty + tz * tz;
                 if (t2 > cap * cap) {
                     const md_real k = cap / sqrt(t2);
                     /* heat = work put into the spring, (o + t) / 2 . u, less
