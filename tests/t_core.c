@@ -265,6 +265,55 @@ static void test_sliding_stop(void)
     md_model_free(&m);
 }
 
+/* Coulomb slip while the normal approach dominates the step: a ball hits a
+   wall ball head-on at vn with a small sideways speed vt = 5 mu vn, no
+   gravity. While the overlap grows the contact slips in every step, so
+   |Fs| = mu |Fn| (Coulomb; not our own answer). The law's trial shear force
+   s = o + Ks u then has a normal part Ks vn dt up to 1 / (mu k) = 2000
+   times the slipping force (k: the step of the contact, from 1/2). The
+   projection that removes it rounds to about eps |s| / |t| <= 4.4e-13
+   relative in |Fs| (3.5e-16 seen). Tolerance 1e-12: the squared length
+   written as |s|^2 - (s.d)^2 / d^2, which does not wait for the projection,
+   cancels here to 3.4e-12 (eps |s|^2 / |t|^2 at worst) and fails it; that
+   form ran the block at most 2 % faster and was reverted. */
+static void test_slip_head_on(void)
+{
+    md_model m;
+    const double R = 0.005, mu = 0.001, vn = 1, vt = 5 * mu * vn;
+    double x[1] = {0}, y[1] = {0}, z[1], zw[1] = {0}, worst = 0;
+    int k, s, slot = -1, steps = 0;
+    TEST("head-on slip: |Fs| = mu |Fn| while the normal approach dominates");
+    tc_model(&m, 0, 0, 3);
+    z[0] = 2 * R; /* placed touching, moved back below */
+    tc_add(&m, 1, x, y, z, R, MD_MODEL);
+    tc_add(&m, 1, x, y, zw, R, MD_WALL);
+    m.aMUp[0] = m.aMUp[1] = (md_real)mu;
+    m.aKS[0] = m.aKS[1] = m.aKN[0]; /* ks = kn: the spring gains Ks vt dt a step, 5x what cap does */
+    md_set_standard_dt(&m);
+    /* ten free steps to the wall, half a step's approach into the 11th */
+    m.aZ[0] = (md_real)(2 * R + 10.5 * vn * m.dT);
+    m.mVX[0] = (md_real)vt; m.mVZ[0] = (md_real)-vn;
+    CHECK(md_set_nearby_ball(&m) == MD_OK, "build nBall");
+    for (s = 0; s < m.nCol; s++)
+        if (m.nBall[s] == 1) slot = s;
+    CHECK(slot >= 0, "the wall is in row 0");
+    if (slot < 0) { md_model_free(&m); return; }
+    for (k = 0; k < 200 && m.mVZ[0] < 0; k++) { /* until the ball turns back */
+        double fn, fs;
+        CHECK(md_step(&m, 1) == MD_OK, "step: %s", m.error);
+        fn = sqrt(m.nFnX[slot] * (double)m.nFnX[slot] + m.nFnY[slot] * (double)m.nFnY[slot] +
+                  m.nFnZ[slot] * (double)m.nFnZ[slot]);
+        fs = sqrt(m.nFsX[slot] * (double)m.nFsX[slot] + m.nFsY[slot] * (double)m.nFsY[slot] +
+                  m.nFsZ[slot] * (double)m.nFsZ[slot]);
+        if (fn == 0) continue;
+        steps++;
+        if (fabs(fs - mu * fn) > worst * mu * fn) worst = fabs(fs - mu * fn) / (mu * fn);
+    }
+    CHECK(steps > 10, "only %d steps in contact before the turn", steps);
+    CHECK(worst <= 1e-12, "|Fs| / (mu |Fn|) - 1 up to %g over %d slipping steps", worst, steps);
+    md_model_free(&m);
+}
+
 /* FCC block of n^3 cells, element diameter 0.01 m, neighbours exactly touching;
    returns the element count */
 static int tc_fcc(md_model *m, int n, md_kind kind)
@@ -678,6 +727,7 @@ static void run_core_tests(void)
     test_tensile_break();
     test_shear_break();
     test_sliding_stop();
+    test_slip_head_on();
     test_energy_dt2();
     test_damped_budget();
     test_fixed_dof();
