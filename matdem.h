@@ -1087,8 +1087,9 @@ MD_API md_result md_block_test(const md_block_test_desc *t, md_load_result *out,
    a function of its inputs, with no state of its own.
    Cost (tools/bench --law, block scene, 32000 elements, 1 thread, 500
    steps, median of 5 interleaved runs on a shared 2-core machine): Hertz
-   0.62x the time of the linear law (its contacts settle differently), the
-   linear law as a user callback 1.20x (one call per contact). */
+   0.69x the time of the linear law (its contacts settle differently), the
+   linear law as a user callback 1.35x (one call per contact; the callback
+   costs what it did, the built-in law got faster). */
 enum { MD_LAW_LINEAR = 0, MD_LAW_HERTZ = 1, MD_LAW_USER = 2 };
 
 struct md_contact_slots {
