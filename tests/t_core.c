@@ -300,7 +300,7 @@ static void test_slip_head_on(void)
     if (slot < 0) { md_model_free(&m); return; }
     for (k = 0; k < 200 && m.mVZ[0] < 0; k++) { /* until the ball turns back */
         double fn, fs;
-        CHECK(md_step(&m, 1) == MD_OK, "step: %s", m.error);
+        if (md_step(&m, 1) != MD_OK) { CHECK(0, "step %d: %s", k, m.error); break; }
         fn = sqrt(m.nFnX[slot] * (double)m.nFnX[slot] + m.nFnY[slot] * (double)m.nFnY[slot] +
                   m.nFnZ[slot] * (double)m.nFnZ[slot]);
         fs = sqrt(m.nFsX[slot] * (double)m.nFsX[slot] + m.nFsY[slot] * (double)m.nFsY[slot] +
