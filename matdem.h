@@ -72,6 +72,57 @@
      plus the longest step of each step since) passes dSide / 2: the same
      steps rebuild as if it were measured every step (tested).
 
+   Inside the kernel (sections 9, 10)
+     A pair goes through sub-models in a fixed order, each a function of a
+     screen at most: geometry (md__pair_*: the one place a pair vector d,
+     d^2, L, the normal and the gap are made), normal law (md__law_normal),
+     tangential spring (md__law_shear), bond strength and breaking
+     (md__law_bond) or Coulomb cap (md__law_slide), heat (md__heat_*), move
+     work (md__law_move_work); md__law_act and md__law chain them. The
+     optional ones are switched by the flags of MD__KERNEL_FLAGS (bond,
+     shear, clump, moved), read from the model once per pass. The reference
+     kernel tests every flag per pair; the fast kernel is compiled in the
+     variants of MD__FAST_VARIANTS, each fixing some flags, with a copy for
+     uniform stiffness (uni) and one for a pass whose one block is every
+     row (one). What each pays, measured (callgrind instructions, 1 thread,
+     the variant list without it): bond as a variable +20 % (block), moved
+     as a variable +4-15 % (block, bonded, pile), clump as a variable +3 %
+     (bonded), +9 % (clumps); no uni copy +4-10 % (block, bonded), no one
+     copy +4-9 %. A copy costs roughly 0.1-0.15 s of an -O2 build. Every
+     variant list gives the same bits (the reference kernel is the check).
+     md_step's stages: check, prime, position pass, watchdog, rebuild, force
+     pass, crack log, finish (comment before md__step_args).
+
+   Adding a sub-model: rolling resistance as the example
+     matdem.h has no rotations yet, so this one brings its own state.
+     1. Flag: one line in MD__KERNEL_FLAGS, X(roll, m->nRollX != NULL); it
+        is a field of md__flags, a variable in every variant (one test per
+        acting pair) until a measurement shows a fixed variant pays: then a
+        column in MD__FAST_VARIANTS and its lines.
+     2. Arrays (section 4's tables, so growing, renumbering, wall <-> model
+        changes and checkpoints carry them): per slot the rolling spring's
+        moment nRollX..Z in md__slot_fields (NULL until md_set_rolling, like
+        nFsX); per element the rolling coefficient aMUr in md__a_fields and
+        the spin mWX..Z, inertia, in md__m_fields_opt. md__hot_of copies the
+        pointers; md__slot_store and md__mirror_row write the moment (the
+        mirror takes -M, as for nFs), md__slot_idle tests it (a slot with a
+        moment is not idle).
+     3. Function: md__law_roll(h, me, a, j, g, o, acc, F) in section 9,
+        called from md__law_act after md__law_shear: the spring moment from
+        the relative rotation in the step, capped at mu_r R* |Fn| (compression
+        only); md__slot_new and md__row_acc get moment fields; md__row_finish
+        and md__advance_k (section 10) integrate the spin.
+     4. Energy: the spring's elastic energy in md__slot_elastic (section
+        11), 1/2 I w^2 in md__energy_terms, the slip as MD_HEAT_FRICTION,
+        worked out like md__heat_friction (work into the spring less its
+        change of energy) and booked to the row that owns the pair (OWN), so
+        per-element accounts stay the same on any thread count.
+     5. Tests (tests/t_kernel.c, t_stability.c): reference against fast
+        kernel with roll on, 1 against N threads, rebuild every step, the
+        energy budget closing with rolling slip, a ball rolling to rest at
+        the rate mu_r gives; and every model without rolling keeps its bits
+        (tests/t_golden.c).
+
    Memory (tools/bench, block scene, row width 12): about 990 bytes per
      element for the model's own arrays (md_memory_bytes), of which 660 are
      the neighbour matrix; adding model elements before any wall copies
@@ -546,8 +597,9 @@ MD_API int64_t md_bond_count(const md_model *m);
    8. Contact laws: the normal force (linear, Hertz, user callback)
    ==========================================================================
    The law replaces only the normal force Fn = Kn Xn of MODEL.md 3 (tension
-   positive, Xn < 0 in compression). It is a compile-time flag of the fast
-   kernel, chosen once per row, so the linear default costs nothing extra.
+   positive, Xn < 0 in compression). The kernel reads it once per pass; the
+   linear default is inline, Hertz and user laws are one call per acting
+   contact (md__normal_force_call).
      MD_LAW_LINEAR  Fn = Kn Xn                                  (MatDEM default)
      MD_LAW_HERTZ   compression: Fn = -(4/3) E* sqrt(R*) |Xn|^1.5 with
                     R* = Ri Rj/(Ri + Rj), Ei = kn_i/(pi Ri), E* = Ei Ej/(Ei + Ej)
@@ -2900,9 +2952,9 @@ MD_API md_real md_hertz_force(md_real Xn, md_real Ri, md_real Rj, md_real kni, m
     return -(md_real)(4.0 / 3.0) * Es * sqrt(Rs) * a * sqrt(a);
 }
 
-/* the one place the law is applied (both kernels call it for acting slots);
-   LAW is a constant at every fast-kernel call, so the linear case is the
-   plain Kn * Xn of before */
+/* the one place the law is applied (both kernels reach it for acting
+   slots through md__law_normal: the linear law inline, the others through
+   md__normal_force_call, out of line) */
 MD__INLINE md_real md__normal_force(const int LAW, const md_contact_fn fn, void *user, md_real Kn,
                                     md_real Xn, md_real Ri, md_real Rj, md_real kni, md_real knj, int bonded)
 {
@@ -3001,7 +3053,10 @@ static double md__law_energy(const md_model *m, int i, int j, double Kn, double 
    function they were cut from, so the bits did not change):
      geometry     md__pair_vec, md__pair_apart, md__pair_len, md__pair_unit:
                   the pair vector d, d^2, L, the unit normal, the gap; the
-                  one place a pair vector is made (periodic images go there)
+                  kernel's one place for them (periodic images go there;
+                  outside the kernel md__in_range, md__slot_gap, the crack
+                  log, md_element_stress, md_minus_group, md_create_clump
+                  still make their own)
      normal law   md__law_normal: Kn Xn inline, Hertz and user (section 8)
      tangential   md__law_shear: the spring's trial force in the contact plane
      bond         md__law_bond: strength, tensile and shear cracks
@@ -3009,8 +3064,10 @@ static double md__law_energy(const md_model *m, int i, int j, double Kn, double 
      heat         md__heat_friction, md__heat_break (track_energy)
      move work    md__law_move_work: explicit moves on the pair
    Which optional sub-models a pass runs is said by its flags (md__flags,
-   from the list MD__KERNEL_FLAGS); the manual's "Adding a sub-model" walks
-   through adding one. */
+   from the list MD__KERNEL_FLAGS). The reference kernel is one function
+   that tests them per pair; the fast kernel is compiled in the variants of
+   MD__FAST_VARIANTS (section 10), each fixing some of them. The manual's
+   "Adding a sub-model" walks through adding one. */
 
 #if defined(__GNUC__) || defined(__clang__)
 #define MD__NOINLINE __attribute__((noinline))
@@ -3746,8 +3803,9 @@ static void md__fast_waiting(md_model *m, const md__hot *h, int k0, int k1, cons
    direct and the tests for waiting rows compile away. A pass runs the first
    variant that fits its flags. Each variant is one function, called from
    the one-thread path and from every thread of the parallel region. What
-   each column costs and pays (measured) is in the manual's "Adding a
-   sub-model". */
+   each column pays, measured, is in the manual ("Inside the kernel"); a
+   list defined before the include replaces this one (for measuring: every
+   list gives the same bits). */
 #define MD__VAR (-1)
 #ifndef MD__FAST_VARIANTS
 #define MD__FAST_VARIANTS(X)                                                                 \
