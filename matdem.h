@@ -110,10 +110,26 @@
      n (pointing to the neighbour) in tension, against it in compression.
      Gravity acts along -Z.
 
-   Errors: every call that can fail returns md_result (MD_OK = 0). On failure
-     the model is unchanged and md_last_error(m) says what was wrong and where;
-     an optional log callback (m->log) hears the same message. The library
-     never prints, aborts or exits on its own.
+   Errors: every call that can fail returns md_result (MD_OK = 0), and
+     md_last_error(m) says what was wrong and where; an optional log callback
+     (m->log) hears the same message. The library never prints, aborts or
+     exits on its own. A call that fails leaves the model as it was: all or
+     nothing, a failed allocation (MD_ERR_NOMEM) included (every allocation
+     is taken before anything changes; tests/test_alloc.c refuses each one
+     in turn). It may have rebuilt nBall on the way (derived state, the same
+     pairs). Where memory is optional the call succeeds without it (a
+     narrower row width that cannot give memory back, a rebuild that can
+     wait for the next call that needs rows). The exceptions:
+     - md_step stops mid-call by design; section 10 says exactly what it
+       leaves (at a step boundary for memory, inside a step for the
+       watchdog). So do the calls that step: md_balance_standard,
+       md_history_run, and the workflow calls that balance or load
+       (md_box_gravity_sediment, md_box_compact, md_box_reduce_gravity,
+       md_balance_bonded_model, md_box_load_test).
+     - a crack log that cannot grow loses entries, not the work: md_step
+       steps on (and returns MD_ERR_NOMEM at the end); md_move_elements,
+       which first brings the forces up to date as md_step would, returns
+       MD_ERR_NOMEM before moving anything.
 
    Decisions where MatDEM is silent ((open) in MODEL.md), each tested:
      - pair friction mu = min(aMUp_i, aMUp_j), like Fb and Fs0.
@@ -541,7 +557,10 @@ MD_API md_result md_define_model_element(md_model *m, int n, const int *ids, int
 MD_API md_result md_add_fix_id(md_model *m, char direction, int n, const int *ids);
 MD_API md_result md_remove_fix_id(md_model *m, char direction, int n, const int *ids);
 /* explicit move of any elements (walls and fixed DOF too), by (dx, dy, dz) each;
-   the work done against contact and body forces is booked as external work */
+   the work done against contact and body forces is booked as external work.
+   After the model changed it first computes the forces at the present
+   positions (as md_step would); if the crack log cannot grow there, those
+   cracks are lost and it returns MD_ERR_NOMEM before moving anything. */
 MD_API md_result md_move_elements(md_model *m, int n, const int *ids,
                                   const md_real *dx, const md_real *dy, const md_real *dz);
 /* damping: mVis = vRate * 2 sqrt(m sqrt(kn^2 + ks^2)) for every active element */
@@ -636,7 +655,43 @@ MD_API double md_element_period(const md_model *m, int i);
 /* standard dT (min period / 50, rounded down to one significant digit) */
 MD_API double md_standard_dt(const md_model *m);
 MD_API md_result md_set_standard_dt(md_model *m);
-/* take n steps of dT */
+/* Take n steps of dT; m->step and m->time count the steps taken. md_step
+   is the one call that can fail after changing the model (stepping is not
+   undone). What it leaves when it returns an error:
+   - refused before the first step: MD_ERR_ARG (n < 0), MD_ERR_STATE (dT or
+     dSide not set, a user law without its callback, the big-overlap check),
+     MD_ERR_UNSTABLE (dT above the watchdog's limit), MD_ERR_NOMEM (building
+     nBall, the damping arrays): no step taken, the model as it was, except
+     the once-only records of those checks: the overlap check is not made
+     again (overlapCheck cleared: md_step again runs) and a refused dT is
+     noted as checked (dtChecked, dtCheckedValue). nBall may have been
+     rebuilt (derived state, the same pairs).
+   - out of memory for a neighbour rebuild during the call: the step that
+     needed it is finished on the rows there are, as the last step of the
+     call, and md_step returns MD_ERR_NOMEM. The model is as after
+     md_step(m, steps taken), except that this step ran on the rows of the
+     last rebuild: a pair that came into range during it (overlapping by at
+     most what the two elements travelled in it) had no force in it.
+     needRebuild is set, so the next md_step rebuilds before its first step
+     (and refuses there if memory is still short). Elements moved by hand
+     past dSide / 2 are rebuilt for before the first step, so this happens
+     only to drift of the call's own steps.
+   - out of memory for the crack log: stepping goes on to the n-th step and
+     md_step returns MD_ERR_NOMEM; the bonds broke and their heat is booked,
+     but the cracks that found no room are missing from m->cracks (nCrack
+     counts those logged). The model is otherwise as after a success.
+   - the watchdog (MD_ERR_UNSTABLE: an element not finite, moving more than
+     dSide / 2 in one step, or out of the domain set by md_set_domain; or dT
+     above the limit at the check every 1000 steps), or an element not
+     finite at a rebuild with the watchdog off: md_step stops inside the
+     step, after its first half: positions, aDX.. and velocities are those
+     of the half step (x + v dT + a dT^2 / 2, v + a dT / 2), mAX.. are zero,
+     the forces (nFn.., cFilter) are an earlier step's, and m->step does not
+     count the step. Such a model is no longer physical; go back to a
+     checkpoint.
+   In every case both rows of each pair agree (the mirror slots are written)
+   and the model's arrays are consistent, so it can be saved, drawn, freed
+   or stepped again. */
 MD_API md_result md_step(md_model *m, int64_t n);
 /* MatDEM d.balance('Standard', x): x * 50 * packNum steps, packNum = elements
    along the model's longest side */
@@ -878,7 +933,8 @@ typedef struct md_box {
    lattice with random radii, no overlaps), the platens of the type (groups
    lefPlaten..topPlaten, ids 1..6, sideways DOF fixed; empty groups otherwise)
    and the six boundaries (lefB..topB, ids -1..-6, walls, protected; froB and
-   bacB are empty in 2D). Sets the standard dT. */
+   bacB are empty in 2D). Sets the standard dT. Out of memory, the model is
+   left empty again. */
 MD_API md_result md_box_build(md_model *m, const md_box_desc *desc, md_box *box);
 
 /* gravity deposition (MatDEM B.gravitySediment) */
@@ -1242,8 +1298,8 @@ MD_API md_result md_checkpoint_save(md_model *m, const char *path);
 #endif
 /* Replace *m (initialised by md_model_init or a previous load) by the saved
    model; m keeps its log callback. A damaged, truncated or foreign file
-   gives MD_ERR_FORMAT (MD_ERR_IO if it cannot be read) and leaves m as it
-   was. Every count is checked against the bytes that are really there
+   gives MD_ERR_FORMAT (MD_ERR_IO if it cannot be read, MD_ERR_NOMEM if
+   memory runs out) and leaves m as it was. Every count is checked against the bytes that are really there
    before anything is allocated. */
 #ifndef MATDEM_NO_STDIO
 MD_API md_result md_checkpoint_load(md_model *m, const char *path);
@@ -1904,7 +1960,10 @@ MD_API md_result md_model_init(md_model *m, const md_model_desc *desc)
     m->nCol = 1;
     m->aNum = 1; /* the virtual element */
     n = md__a_fields(m, f);
-    if (md__alloc_fields(f, n, 16) != MD_OK) return md__fail(m, MD_ERR_NOMEM, "md_model_init: out of memory");
+    if (md__alloc_fields(f, n, 16) != MD_OK) { /* empty, as md_model_free leaves it */
+        md_model_free(m);
+        return md__fail(m, MD_ERR_NOMEM, "md_model_init: out of memory");
+    }
     m->capA = 16;
     n = md__m_fields(m, f);
     if (md__alloc_fields(f, n, 16) != MD_OK) {
@@ -2078,95 +2137,145 @@ static md_result md__prime(md_model *m);
 static md_result md__log_cracks(md_model *m);
 static void md__renumber_extra(md_model *m, const int *old2new, int aOld);
 
+/* The row width a renumbering needs: the present one, or more where a new
+   active (a wall before) takes a slot for each active partner whose row
+   holds it; cnt[new id] gets those counts. */
+static int md__renumber_width(const md_model *m, const int *old2new, int mNew, int *cnt)
+{
+    int o, s, W = m->nCol, Wn = W;
+    if (!m->nBall) return W;
+    for (o = 0; o < m->mNum; o++) {
+        if (old2new[o] < 0 || old2new[o] >= mNew) continue; /* deleted, or a wall now: no row */
+        for (s = 0; s < W; s++) {
+            const int j = m->nBall[(size_t)o * W + s];
+            int jn;
+            if (j < m->mNum || j == m->aNum - 1) continue; /* only a wall can become a new active */
+            jn = old2new[j];
+            if (jn >= 0 && jn < mNew && ++cnt[jn] > Wn) Wn = cnt[jn];
+        }
+    }
+    return Wn;
+}
+
+/* the element and active arrays in the new order, into na and nm */
+static void md__renumber_elements(md_model *m, const int *new2old, int mNew, int aNew,
+                                  const md__field *fa, int nfa, void **na,
+                                  const md__field *fm, int nfm, void **nm)
+{
+    int i, k, o;
+    for (i = 0; i < aNew; i++) {
+        o = new2old[i];
+        for (k = 0; k < nfa; k++)
+            memcpy((char *)na[k] + (size_t)i * fa[k].size, (char *)md__fget(fa[k]) + (size_t)o * fa[k].size, fa[k].size);
+        if (i < mNew && o < m->mNum)
+            for (k = 0; k < nfm; k++)
+                memcpy((char *)nm[k] + (size_t)i * fm[k].size, (char *)md__fget(fm[k]) + (size_t)o * fm[k].size, fm[k].size);
+    }
+}
+
+/* the rows, into ns at width Wn: the slots of elements that stay active,
+   ids remapped (deleted neighbours dropped); every other slot is marked -1
+   and cleared after the commit */
+static void md__renumber_rows(md_model *m, const int *old2new, const int *new2old, int mNew, int Wn,
+                              const md__field *fs, int nfs, void **ns)
+{
+    const int W = m->nCol;
+    int i, s, k;
+    for (i = 0; i < mNew && nfs > 0; i++) {
+        int w = 0, o = new2old[i];
+        if (o < m->mNum)
+            for (s = 0; s < W; s++) {
+                size_t from = (size_t)o * W + s;
+                int j = m->nBall[from], nj = old2new[j];
+                if (j == m->aNum - 1 || nj < 0) continue;
+                for (k = 0; k < nfs; k++)
+                    memcpy((char *)ns[k] + ((size_t)i * Wn + w) * fs[k].size,
+                           (char *)md__fget(fs[k]) + from * fs[k].size, fs[k].size);
+                ((int *)ns[0])[(size_t)i * Wn + w] = nj;
+                w++;
+            }
+        for (; w < Wn; w++) ((int *)ns[0])[(size_t)i * Wn + w] = -1;
+    }
+}
+
+/* after the commit: each new active (new2old >= mOld) takes, in its row,
+   the state of every pair an active partner's row holds, mirrored; its
+   other pairs come with the next rebuild */
+static void md__renumber_partners(md_model *m, const int *new2old, int mOld, int *fill)
+{
+    const int W = m->nCol;
+    int i, s;
+    for (i = 0; i < m->mNum; i++) {
+        if (new2old[i] >= mOld) continue;
+        for (s = 0; s < W; s++) {
+            const size_t a = (size_t)i * W + s;
+            const int j = m->nBall[a];
+            size_t t;
+            if (j >= m->mNum || new2old[j] < mOld) continue;
+            t = (size_t)j * W + fill[j]++; /* i ascends: the row stays sorted */
+            m->nBall[t] = i;
+            md__copy_slot_mirrored(m, t, a);
+        }
+    }
+}
+
 /* Renumber every element: old id o becomes old2new[o] (-1: deleted), the
    first mNew new ids are active, aNew counts the virtual element, which must
    map to aNew - 1. All memory is taken before anything changes, so a refusal
    leaves the model as it was. Rows of elements that stay active keep their
    slots (ids remapped, re-sorted); rows of new actives take the mirrored
-   state of their partners after the rebuild at the end. */
+   state of their partners. Then nBall is rebuilt where memory allows; if
+   not, needRebuild stays set and the next call that needs rows builds them
+   (the same rows: every slot with state is already in place). */
 static md_result md__renumber(md_model *m, const int *old2new, int mNew, int aNew)
 {
     md__field fa[MD__MAX_FIELDS], fm[MD__MAX_FIELDS], fs[MD__MAX_FIELDS];
     void *na[MD__MAX_FIELDS], *nm[MD__MAX_FIELDS], *ns[MD__MAX_FIELDS];
     int nfa = md__a_fields(m, fa), nfm = md__m_fields(m, fm), nfs = md__slot_fields(m, fs, 0);
-    int aOld = m->aNum, mOld = m->mNum, W = m->nCol, capA = aNew > 16 ? aNew : 16;
-    int capM = mNew > 16 ? mNew : 16, k, o, i, s, ok = 1;
-    int *new2old = (int *)md__alloc((size_t)aNew, sizeof(int));
-    unsigned char *fresh = (unsigned char *)md__calloc((size_t)capM, 1);
-    if (!new2old || !fresh) ok = 0;
-    for (k = 0; k < nfa; k++) ok &= (na[k] = md__calloc((size_t)capA, fa[k].size)) != NULL;
-    for (k = 0; k < nfm; k++) ok &= (nm[k] = md__calloc((size_t)capM, fm[k].size)) != NULL;
-    for (k = 0; k < nfs; k++) ok &= (ns[k] = md__calloc((size_t)capM * W, fs[k].size)) != NULL;
+    int aOld = m->aNum, mOld = m->mNum, Wn = 0, capA = aNew > 16 ? aNew : 16;
+    int capM = mNew > 16 ? mNew : 16, k, o, i, s, ok;
+    int *new2old = (int *)md__alloc((size_t)aNew, sizeof(int)), *cnt = (int *)md__calloc((size_t)capM, sizeof(int));
+    ok = new2old && cnt;
+    if (ok) Wn = md__renumber_width(m, old2new, mNew, cnt);
+    for (k = 0; k < nfa; k++) ok &= (na[k] = ok ? md__calloc((size_t)capA, fa[k].size) : NULL) != NULL;
+    for (k = 0; k < nfm; k++) ok &= (nm[k] = ok ? md__calloc((size_t)capM, fm[k].size) : NULL) != NULL;
+    for (k = 0; k < nfs; k++) ok &= (ns[k] = ok ? md__calloc((size_t)capM * Wn, fs[k].size) : NULL) != NULL;
     if (!ok) {
         for (k = 0; k < nfa; k++) md__free(na[k]);
         for (k = 0; k < nfm; k++) md__free(nm[k]);
         for (k = 0; k < nfs; k++) md__free(ns[k]);
-        md__free(new2old); md__free(fresh);
+        md__free(new2old); md__free(cnt);
         return MD_ERR_NOMEM;
     }
     for (i = 0; i < aNew; i++) new2old[i] = -1;
     for (o = 0; o < aOld; o++)
         if (old2new[o] >= 0) new2old[old2new[o]] = o;
-    /* element and active arrays */
-    for (i = 0; i < aNew; i++) {
-        o = new2old[i];
-        for (k = 0; k < nfa; k++)
-            memcpy((char *)na[k] + (size_t)i * fa[k].size, (char *)md__fget(fa[k]) + (size_t)o * fa[k].size, fa[k].size);
-        if (i < mNew && o < mOld)
-            for (k = 0; k < nfm; k++)
-                memcpy((char *)nm[k] + (size_t)i * fm[k].size, (char *)md__fget(fm[k]) + (size_t)o * fm[k].size, fm[k].size);
-        if (i < mNew && o >= mOld) fresh[i] = 1;
-    }
-    /* rows: copy, remap ids (deleted neighbours dropped), pad with the new virtual */
-    for (i = 0; i < mNew && nfs > 0; i++) {
-        int w = 0;
-        o = new2old[i];
-        if (o < mOld)
-            for (s = 0; s < W; s++) {
-                size_t from = (size_t)o * W + s;
-                int j = m->nBall[from], nj = old2new[j];
-                if (j == aOld - 1 || nj < 0) continue;
-                for (k = 0; k < nfs; k++)
-                    memcpy((char *)ns[k] + ((size_t)i * W + w) * fs[k].size,
-                           (char *)md__fget(fs[k]) + from * fs[k].size, fs[k].size);
-                ((int *)ns[0])[(size_t)i * W + w] = nj;
-                w++;
-            }
-        for (; w < W; w++) ((int *)ns[0])[(size_t)i * W + w] = -1; /* marked, cleared below */
-    }
+    md__renumber_elements(m, new2old, mNew, aNew, fa, nfa, na, fm, nfm, nm);
+    md__renumber_rows(m, old2new, new2old, mNew, Wn, fs, nfs, ns);
     /* commit */
     for (k = 0; k < nfa; k++) { md__free(md__fget(fa[k])); md__fset(fa[k], na[k]); }
     for (k = 0; k < nfm; k++) { md__free(md__fget(fm[k])); md__fset(fm[k], nm[k]); }
     for (k = 0; k < nfs; k++) { md__free(md__fget(fs[k])); md__fset(fs[k], ns[k]); }
-    m->aNum = aNew; m->mNum = mNew; m->capA = capA; m->capM = capM;
+    md__free(m->nMirror); md__free(m->nSpan); /* derived from the old numbering */
+    m->nMirror = m->nSpan = NULL;
+    m->aNum = aNew; m->mNum = mNew; m->capA = capA; m->capM = capM; m->nCol = Wn;
     for (i = 0; i < mNew; i++) {
         if (m->nBall) {
-            for (s = 0; s < W; s++)
-                if (m->nBall[(size_t)i * W + s] < 0) md__slot_clear(m, (size_t)i * W + s);
+            for (s = 0; s < Wn; s++)
+                if (m->nBall[(size_t)i * Wn + s] < 0) md__slot_clear(m, (size_t)i * Wn + s);
             md__row_sort(m, i);
         }
-        if (fresh[i]) md__init_active(m, i);
+        if (new2old[i] >= mOld) md__init_active(m, i);
     }
+    if (m->nBall) { memset(cnt, 0, (size_t)capM * sizeof(int)); md__renumber_partners(m, new2old, mOld, cnt); }
     md__update_virtual(m);
     md__renumber_extra(m, old2new, aOld);
     m->needRebuild = 1;
     m->needPrime = 1;
-    /* new actives: rebuild, then take their partners' state, mirrored */
-    if (md__rebuild(m) == MD_OK)
-        for (i = 0; i < mNew; i++) {
-            if (!fresh[i]) continue;
-            for (s = 0; s < m->nCol; s++) {
-                size_t a = (size_t)i * m->nCol + s;
-                int j = m->nBall[a], t;
-                if (j >= mNew || fresh[j]) continue;
-                t = md_find_slot(m, j, i);
-                if (t >= 0) md__copy_slot_mirrored(m, a, (size_t)j * m->nCol + t);
-            }
-        }
-    md__free(new2old); md__free(fresh);
+    (void)md__rebuild(m); /* may fail (memory): then needRebuild stays set */
+    md__free(new2old); md__free(cnt);
     return MD_OK;
 }
-
 
 /* ids held outside the arrays: the crack log and the group table */
 static void md__renumber_extra(md_model *m, const int *old2new, int aOld)
@@ -2570,24 +2679,43 @@ static int md__row_count(const md_model *m, int i)
     return n;
 }
 
-/* change the row width to Wn, keeping every row's first min(W, Wn) slots */
+/* the bytes a block from md__alloc was asked for (its header keeps them) */
+static size_t md__block_bytes(const void *p) { return p ? md__hdr_get(p, 1) : 0; }
+
+/* room in every slot array for rows of Wn slots, moving nothing: all or
+   nothing in effect (the arrays grown before a failure are only larger) */
+static md_result md__slots_reserve(md_model *m, int Wn)
+{
+    md__field f[MD__MAX_FIELDS];
+    int nf = md__slot_fields(m, f, 0), k;
+    const size_t need = (size_t)m->capM * Wn;
+    for (k = 0; k < nf; k++) {
+        void *p = md__fget(f[k]), *q;
+        if (md__block_bytes(p) >= need * f[k].size) continue;
+        q = md__realloc(p, need * f[k].size);
+        if (!q) return MD_ERR_NOMEM;
+        md__fset(f[k], q);
+    }
+    return MD_OK;
+}
+
+/* change the row width to Wn, keeping every row's first min(W, Wn) slots;
+   the memory is taken first, so a failure leaves every array as it was */
 static md_result md__restride(md_model *m, int Wn)
 {
     md__field f[MD__MAX_FIELDS];
     int nf = md__slot_fields(m, f, 0), W = m->nCol, k, i, s;
     size_t rows = (size_t)m->capM;
+    md_result r;
     if (Wn == W) return MD_OK;
+    if (Wn > W && (r = md__slots_reserve(m, Wn)) != MD_OK) return r;
     for (k = 0; k < nf; k++) {
         char *p = (char *)md__fget(f[k]);
         size_t z = f[k].size;
-        if (Wn > W) {
-            p = (char *)md__realloc(p, rows * Wn * z);
-            if (!p) return MD_ERR_NOMEM; /* arrays done so far are only larger */
-            md__fset(f[k], p);
+        if (Wn > W)
             for (i = m->mNum - 1; i >= 0; i--) memmove(p + (size_t)i * Wn * z, p + (size_t)i * W * z, (size_t)W * z);
-        } else {
+        else
             for (i = 0; i < m->mNum; i++) memmove(p + (size_t)i * Wn * z, p + (size_t)i * W * z, (size_t)Wn * z);
-        }
     }
     m->nCol = Wn;
     if (Wn > W)
@@ -2653,21 +2781,23 @@ static void md__row_update(md_model *m, int i, unsigned char *scratch)
     size_t base = (size_t)i * W, off = 0;
     char *old[MD__MAX_FIELDS];
     const unsigned char *oldB = NULL;
-    const md_real *oldC = NULL;
+    const char *oldC = NULL; /* md_real entries, maybe unaligned in the scratch: read by memcpy */
     int *ids = (int *)scratch, *oldIds;
     for (k = 0; k < nf; k++) { /* copy the old row out */
         old[k] = (char *)scratch + (size_t)W * sizeof(int) + off;
         memcpy(old[k], (char *)md__fget(f[k]) + base * f[k].size, (size_t)W * f[k].size);
         off += (size_t)W * f[k].size;
         if (f[k].loc == (void *)&m->bFilter) oldB = (const unsigned char *)old[k];
-        if (f[k].loc == (void *)&m->nClump) oldC = (const md_real *)old[k];
+        if (f[k].loc == (void *)&m->nClump) oldC = old[k];
     }
     oldIds = (int *)old[0];
     n = md__row_candidates(m, i, ids, W);
     for (s = 0; s < W; s++) {
         int j = oldIds[s];
+        md_real c = 0;
         if (j == m->aNum - 1) continue;
-        kept = (oldB && oldB[s]) || (oldC && oldC[s] != 0);
+        if (oldC) memcpy(&c, oldC + (size_t)s * sizeof c, sizeof c);
+        kept = (oldB && oldB[s]) || c != 0;
         if (kept && !md__in_range(m, i, j) && n < W) ids[n++] = j;
     }
     for (a = 1; a < n; a++) /* insertion sort: rows are short */
@@ -2685,6 +2815,25 @@ static void md__row_update(md_model *m, int i, unsigned char *scratch)
     }
 }
 
+/* room for nMirror and nSpan at row width W (none past 255); grows only,
+   so a rebuild takes it before it changes anything, and the build after
+   needs no memory. The old contents stay (they are rebuilt before use). */
+static md_result md__mirror_reserve(md_model *m, int W)
+{
+    const size_t n = (size_t)m->mNum * W, n2 = (size_t)2 * m->mNum;
+    unsigned char *p;
+    if (W > 255 || n == 0) return MD_OK;
+    if (md__block_bytes(m->nMirror) < n) {
+        if (!(p = (unsigned char *)md__realloc(m->nMirror, n))) return MD_ERR_NOMEM;
+        m->nMirror = p;
+    }
+    if (md__block_bytes(m->nSpan) < n2) {
+        if (!(p = (unsigned char *)md__realloc(m->nSpan, n2))) return MD_ERR_NOMEM;
+        m->nSpan = p;
+    }
+    return MD_OK;
+}
+
 /* nMirror: for each slot (i, s) with an active neighbour j, the slot of i in
    row j, so the fast kernel writes a pair's mirror without a search; and
    nSpan: where row i's own pairs (j > i) begin and where its padding
@@ -2694,18 +2843,13 @@ static md_result md__mirror_build(md_model *m)
 {
     const int W = m->nCol;
     const size_t n = (size_t)m->mNum * W;
-    unsigned char *p, *q;
     int i;
     if (W > 255 || n == 0) {
         md__free(m->nMirror); md__free(m->nSpan);
         m->nMirror = m->nSpan = NULL;
         return MD_OK;
     }
-    p = (unsigned char *)md__realloc(m->nMirror, n);
-    if (p) m->nMirror = p;
-    q = (unsigned char *)md__realloc(m->nSpan, (size_t)2 * m->mNum);
-    if (q) m->nSpan = q;
-    if (!p || !q) {
+    if (md__mirror_reserve(m, W) != MD_OK) {
         md__free(m->nMirror); md__free(m->nSpan);
         m->nMirror = m->nSpan = NULL;
         return MD_ERR_NOMEM;
@@ -2725,33 +2869,69 @@ static md_result md__mirror_build(md_model *m)
     return MD_OK;
 }
 
-static md_result md__rebuild(md_model *m)
+/* the row width a rebuild needs: its longest row (at least 1) */
+static int md__rebuild_width(md_model *m)
+{
+    int i, maxc = 0;
+    MD__OMP_FOR_MAX(maxc)
+    for (i = 0; i < m->mNum; i++) {
+        int c = md__row_count(m, i);
+        if (c > maxc) maxc = c;
+    }
+    return maxc < 1 ? 1 : maxc;
+}
+
+/* bytes of one thread's md__row_update scratch at row width W */
+static size_t md__scratch_per(md_model *m, int W)
 {
     md__field f[MD__MAX_FIELDS];
-    int nf, i, e, maxc = 0, threads = md__thread_count();
-    size_t per, rec = 0;
+    int nf = md__slot_fields(m, f, 0), k;
+    size_t rec = 0, per;
+    for (k = 0; k < nf; k++) rec += f[k].size;
+    per = (size_t)W * (rec + sizeof(int));
+    return (per + 63) / 64 * 64;
+}
+
+/* every allocation of a rebuild to width maxc, before anything changes:
+   the slot arrays (first build) or their growth, the row scratch, the
+   mirror. A failure leaves the rows as they were (only larger blocks). */
+static md_result md__rebuild_reserve(md_model *m, int maxc)
+{
+    const int W = !m->nBall || maxc > m->nCol ? maxc : m->nCol; /* the width while rows update */
+    size_t need;
+    md_result r;
+    if (!m->nBall) { /* first build: allocate at the final width */
+        const int w0 = m->nCol;
+        m->nCol = maxc;
+        if ((r = md__ensure_slots(m)) != MD_OK) { m->nCol = w0; return r; }
+    } else if ((r = md__slots_reserve(m, W)) != MD_OK)
+        return r;
+    need = md__scratch_per(m, W) * (size_t)md__thread_count();
+    if (need > m->capScratch) {
+        unsigned char *p = (unsigned char *)md__realloc(m->rowScratch, need);
+        if (!p) return MD_ERR_NOMEM;
+        m->rowScratch = p;
+        m->capScratch = need;
+    }
+    return md__mirror_reserve(m, maxc);
+}
+
+/* Rebuild nBall at the present positions. Every allocation comes first
+   (md__rebuild_reserve; the cell grid is scratch), so a failure (out of
+   memory, or an element not finite) leaves the rows, their state and
+   needRebuild as they were. */
+static md_result md__rebuild(md_model *m)
+{
+    int e;
     md_result r;
     if (m->mNum > 0) {
+        int maxc;
+        size_t per;
         if ((r = md__grid_build(m)) != MD_OK) return r;
-        MD__OMP_FOR_MAX(maxc)
-        for (i = 0; i < m->mNum; i++) {
-            int c = md__row_count(m, i);
-            if (c > maxc) maxc = c;
-        }
-        if (maxc < 1) maxc = 1;
-        if (!m->nBall) m->nCol = maxc; /* first build: allocate at the final width */
-        if ((r = md__ensure_slots(m)) != MD_OK) return r;
-        if (maxc > m->nCol && (r = md__restride(m, maxc)) != MD_OK) return r;
-        nf = md__slot_fields(m, f, 0);
-        for (i = 0; i < nf; i++) rec += f[i].size;
-        per = (size_t)m->nCol * (rec + sizeof(int));
-        per = (per + 63) / 64 * 64;
-        if (per * threads > m->capScratch) {
-            unsigned char *p = (unsigned char *)md__realloc(m->rowScratch, per * threads);
-            if (!p) return MD_ERR_NOMEM;
-            m->rowScratch = p;
-            m->capScratch = per * threads;
-        }
+        maxc = md__rebuild_width(m);
+        if ((r = md__rebuild_reserve(m, maxc)) != MD_OK) return r;
+        if (maxc > m->nCol) md__restride(m, maxc); /* reserved: cannot fail */
+        per = md__scratch_per(m, m->nCol);
 #ifdef _OPENMP
 #pragma omp parallel if (m->mNum >= MD__OMP_MIN_ROWS)
 #endif
@@ -2763,8 +2943,8 @@ static md_result md__rebuild(md_model *m)
 #endif
             for (row = 0; row < m->mNum; row++) md__row_update(m, row, mine);
         }
-        if (maxc < m->nCol && (r = md__restride(m, maxc)) != MD_OK) return r;
-        if ((r = md__mirror_build(m)) != MD_OK) return r;
+        if (maxc < m->nCol) md__restride(m, maxc); /* narrower: needs no memory */
+        md__mirror_build(m);                       /* reserved: cannot fail */
     }
     for (e = 0; e < m->aNum; e++) { m->aX0[e] = m->aX[e]; m->aY0[e] = m->aY[e]; m->aZ0[e] = m->aZ[e]; }
     m->needRebuild = 0;
@@ -2847,12 +3027,15 @@ static md_result md__bond_sets(md_model *m, int n1, const int *ids1, int n2, con
     if (!m) return MD_ERR_ARG;
     if ((r = md__check_set(m, n1, ids1, fn)) != MD_OK || (r = md__check_set(m, n2, ids2, fn)) != MD_OK) return r;
     if (!isfinite(gap_max)) return md__fail(m, MD_ERR_ARG, "%s: gap must be finite", fn);
-    if ((r = md__ensure_rows(m)) != MD_OK || (bond && (r = md__ensure_bonds(m)) != MD_OK))
-        return md__fail(m, r, "%s: out of memory", fn);
-    if (!m->bFilter) return MD_OK; /* nothing bonded, nothing to break */
+    /* memory first: the masks, the rows (a rebuild, derived state), the bond arrays */
     in1 = md__mask(m, n1, ids1);
     in2 = md__mask(m, n2, ids2);
-    if (!in1 || !in2) { md__free(in1); md__free(in2); return md__fail(m, MD_ERR_NOMEM, "%s: out of memory", fn); }
+    if (!in1 || !in2) r = MD_ERR_NOMEM;
+    else if ((r = md__ensure_rows(m)) == MD_OK && bond) r = md__ensure_bonds(m);
+    if (r != MD_OK || !m->bFilter) { /* !bFilter: nothing bonded, nothing to break */
+        md__free(in1); md__free(in2);
+        return r == MD_OK ? MD_OK : md__fail(m, r, "%s: %s", fn, md_result_string(r));
+    }
     for (i = 0; i < m->mNum; i++)
         for (s = 0; s < m->nCol; s++) {
             size_t a = (size_t)i * m->nCol + s;
@@ -3942,7 +4125,7 @@ MD_API md_result md_step(md_model *m, int64_t n)
     int i, damp = 0, exact = 1;
     md_real step2;
     double drift = 0; /* a sum of many small steps: double even with float md_real */
-    md_result r;
+    md_result r, lost = MD_OK; /* lost: the crack log could not grow (stepping goes on) */
     if (!m) return MD_ERR_ARG;
     if (n < 0) return md__fail(m, MD_ERR_ARG, "md_step: negative step count %lld", (long long)n);
     if (!(m->dT > 0) || !isfinite(m->dT))
@@ -3950,20 +4133,24 @@ MD_API md_result md_step(md_model *m, int64_t n)
     if (!(m->dSide > 0) && m->mNum > 0)
         return md__fail(m, MD_ERR_STATE, "md_step: search margin dSide = %g must be > 0", m->dSide);
     if (n == 0) return MD_OK;
+    if (!m->needRebuild && m->nBall && m->mNum > 0) { /* moved by hand past dSide / 2: rebuild here, where a */
+        const md_real d2 = md__drift2(m);             /* failure changes nothing (section 10, md_step) */
+        if (d2 < MD__WATCH_FLAG && 4 * d2 > (md_real)(m->dSide * m->dSide)) m->needRebuild = 1;
+    }
     if ((r = md__ensure_rows(m)) != MD_OK)
         return md__fail(m, r, "md_step: building nBall: %s%s", md_result_string(r),
                         r == MD_ERR_UNSTABLE ? " (an element is not finite)" : "");
     if (m->contact_law == MD_LAW_USER && !m->contact_fn)
         return md__fail(m, MD_ERR_STATE, "md_step: user contact law without its callback (a loaded checkpoint?): "
                         "call md_set_contact_law");
-    if (m->overlapCheck && (r = md__overlap_hook(m)) != MD_OK) return r;
     for (i = 0; i < m->mNum && !damp; i++) damp = m->mVis[i] != 0;
-    if (damp && !m->mVFX && (r = md__alloc_damping(m)) != MD_OK)
+    if (damp && !m->mVFX && (r = md__alloc_damping(m)) != MD_OK) /* memory before any change */
         return md__fail(m, r, "md_step: out of memory for the damping force arrays");
+    if (m->overlapCheck && (r = md__overlap_hook(m)) != MD_OK) return r;
     if (m->watchdog && (m->needPrime || m->dT != m->dtCheckedValue) && (r = md__check_dt(m)) != MD_OK) return r;
-    if (m->needPrime) {
-        if ((r = md__prime(m)) != MD_OK) return r;
-    } else
+    if (m->needPrime)
+        lost = md__prime(m); /* fails only for the crack log */
+    else
         m->uniformK = md__uniform_k(m); /* (md__prime sets it) the user may have written aKN, aKS, aMUp */
     /* Each step: the first half of Verlet (md__position_pass, or, after the
        first step of a call, done row by row inside the fast force pass), the
@@ -3978,7 +4165,7 @@ MD_API md_result md_step(md_model *m, int64_t n)
        calls the user may have moved elements by hand. */
     step2 = md__position_pass(m, damp);
     for (k = 0; k < n && r == MD_OK; k++) {
-        const int advance = !m->reference_kernel && k + 1 < n;
+        int advance = !m->reference_kernel && k + 1 < n;
         md_real adv2 = 0, d2 = 0;
         int events;
         if (step2 >= MD__WATCH_FLAG && (r = md__watch(m)) != MD_OK) break;
@@ -4000,25 +4187,29 @@ MD_API md_result md_step(md_model *m, int64_t n)
             if (!m->reference_kernel) md__mirror_sync(m);
             if ((r = md__rebuild(m)) != MD_OK) {
                 r = md__fail(m, r, "md_step: rebuilding nBall: %s%s", md_result_string(r),
-                             r == MD_ERR_UNSTABLE ? " (an element is not finite)" : "");
-                break; /* positions moved, forces not: the model is mid-step */
-            }
-            drift = 0;
+                             r == MD_ERR_UNSTABLE ? " (an element is not finite)" :
+                             " (the step was finished on the rows there were; md_step rebuilds first)");
+                if (r != MD_ERR_NOMEM) break; /* positions moved, forces not: the model is mid-step */
+                advance = 0; /* out of memory: the rows are as they were, so finish this step on them
+                                as the last of the call, and stop after it */
+                m->needRebuild = 1;
+            } else
+                drift = 0;
         }
         events = md__force_pass(m, damp, advance, &adv2);
         if (events > 0 && md__log_cracks(m) != MD_OK)
-            r = md__fail(m, MD_ERR_NOMEM, "md_step: out of memory for the crack log (cracks lost)");
+            lost = md__fail(m, MD_ERR_NOMEM, "md_step: out of memory for the crack log (cracks lost)");
         if (m->anyMoved) md__clear_moves(m);
         if (advance) step2 = md__advance_rest(m, damp, adv2);
         else {
             md__clear_events(m);
-            if (k + 1 < n) step2 = md__position_pass(m, damp);
+            if (k + 1 < n && r == MD_OK) step2 = md__position_pass(m, damp);
         }
         m->step++;
         m->time += m->dT;
     }
     if (!m->reference_kernel) md__mirror_sync(m);
-    return r;
+    return r != MD_OK ? r : lost;
 }
 
 MD_API double md_element_period(const md_model *m, int i)
@@ -4607,12 +4798,10 @@ MD_API md_result md_remove_group_force(md_model *m, const char *g1, const char *
     if (a->n) memcpy(c.a, a->ids, (size_t)a->n * sizeof(int));
     if (b->n) memcpy(c.b, b->ids, (size_t)b->n * sizeof(int));
     m->forceCuts[m->nForceCut++] = c;
-    if (m->nBall && (r = md__rebuild(m)) != MD_OK) {
-        m->nForceCut--;
-        md__free(c.a); md__free(c.b);
-        m->needRebuild = 1;
-        return md__fail(m, r, "md_remove_group_force: out of memory");
-    }
+    /* the cut pairs leave the rows at a rebuild: now, or, if memory is
+       short, at the next call that needs rows (their bonds are cut) */
+    m->needRebuild = 1;
+    if (m->nBall) (void)md__rebuild(m);
     return MD_OK;
 }
 
@@ -5012,12 +5201,27 @@ static md_result md__group_from_gid(md_model *m, const char *name, int gid)
     return r;
 }
 
+/* md_box_build's undo: the model was empty (no elements, no groups), so
+   forgetting what the build added restores it (the arrays keep their
+   capacity); k holds dSide, needRebuild, needPrime, overlapCheck before */
+static void md__box_undo(md_model *m, double dSide, const int k[3])
+{
+    int g;
+    for (g = 0; g < m->nGroup; g++) md__free(m->groups[g].ids);
+    m->nGroup = 0;
+    m->aNum = 1;
+    m->mNum = 0;
+    md__update_virtual(m);
+    m->dSide = dSide;
+    m->needRebuild = k[0]; m->needPrime = k[1]; m->overlapCheck = k[2];
+}
+
 MD_API md_result md_box_build(md_model *m, const md_box_desc *desc, md_box *box)
 {
     md_box_desc d;
     md__pts sample, plat, wall;
-    int platen[6], bound[6], dims, k, ok = 1;
-    double R, dd, lo[3], hi[3], top, lattice_top = 0, e, sp, Ly;
+    int platen[6], bound[6], dims, k, ok = 1, keep[3];
+    double R, dd, lo[3], hi[3], top, lattice_top = 0, e, sp, Ly, dSide0;
     md_result r = MD_OK;
     md_obj o;
     if (!m || !desc || !box) return md__fail(m, MD_ERR_ARG, "md_box_build: NULL argument");
@@ -5041,6 +5245,7 @@ MD_API md_result md_box_build(md_model *m, const md_box_desc *desc, md_box *box)
     if (d.W < 4 * d.ballR || d.H < 4 * d.ballR || (dims == 3 && d.L < 4 * d.ballR))
         return md__fail(m, MD_ERR_ARG, "md_box_build: the box must be at least two diameters wide each way");
     md__box_parts(&d, dims, platen, bound);
+    dSide0 = m->dSide; keep[0] = m->needRebuild; keep[1] = m->needPrime; keep[2] = m->overlapCheck;
     R = d.ballR; dd = 2 * R;
     memset(&sample, 0, sizeof sample); memset(&plat, 0, sizeof plat); memset(&wall, 0, sizeof wall);
     /* sample region: the box less one element layer per platen */
@@ -5104,8 +5309,10 @@ MD_API md_result md_box_build(md_model *m, const md_box_desc *desc, md_box *box)
     }
     if (r == MD_OK) r = md__group_from_gid(m, "sample", MD_GID_SAMPLE);
     if (r == MD_OK) r = md_set_standard_dt(m);
-    if (r != MD_OK) /* only memory can fail here: the model holds part of a box */
-        return md__fail(m, r, "md_box_build: out of memory while building (free the model)");
+    if (r != MD_OK) { /* only memory can fail here */
+        md__box_undo(m, dSide0, keep);
+        return md__fail(m, r, "md_box_build: out of memory (the model is empty again)");
+    }
     memset(box, 0, sizeof *box);
     box->desc = d;
     box->dims = dims;
@@ -5523,13 +5730,21 @@ MD_API md_result md_set_clump(md_model *m, int n, const int *ids)
 {
     unsigned char *in = NULL;
     md_result r;
-    int i, s, W;
+    int i, s, W, had_bonds;
     if (!m) return MD_ERR_ARG;
     if (ids && (r = md__check_set(m, n, ids, "md_set_clump")) != MD_OK) return r;
-    if ((r = md__ensure_rows(m)) != MD_OK || (r = md__ensure_bonds(m)) != MD_OK ||
-        (r = md__ensure_clump(m)) != MD_OK)
-        return md__fail(m, r, "md_set_clump: out of memory");
     if (ids && !(in = md__mask(m, n, ids))) return md__fail(m, MD_ERR_NOMEM, "md_set_clump: out of memory");
+    had_bonds = m->bFilter != NULL;
+    if ((r = md__ensure_rows(m)) != MD_OK || (r = md__ensure_bonds(m)) != MD_OK ||
+        (r = md__ensure_clump(m)) != MD_OK) {
+        if (!had_bonds && m->bFilter) { /* the bond arrays came with this call: they go with it */
+            md__free(m->bFilter); md__free(m->nBreak); md__free(m->nBondRate);
+            m->bFilter = m->nBreak = NULL;
+            m->nBondRate = NULL;
+        }
+        md__free(in);
+        return md__fail(m, r, "md_set_clump: %s", md_result_string(r));
+    }
     W = m->nCol;
     for (i = 0; i < m->mNum; i++)
         for (s = 0; s < W; s++) {
@@ -7318,6 +7533,7 @@ typedef struct md__ckl {
     md__ckr r;
     md_model t;
     int have_modl, have_mats, have_crks, have_grps;
+    int nomem; /* the refusal was memory, not the file: MD_ERR_NOMEM */
     char why[200];
 } md__ckl;
 
@@ -7329,6 +7545,13 @@ static int md__ck_bad(md__ckl *L, const char *fmt, ...)
     vsnprintf(L->why, sizeof L->why, fmt, ap);
     va_end(ap);
     return 0;
+}
+
+/* an allocation of the loader failed: 0, and the load returns MD_ERR_NOMEM */
+static int md__ck_nomem(md__ckl *L, const char *what)
+{
+    if (!L->why[0]) L->nomem = 1;
+    return md__ck_bad(L, "out of memory%s%s", what[0] ? " for " : "", what);
 }
 
 static uint64_t md__table_bytes(md__field *f, int n)
@@ -7414,7 +7637,7 @@ static int md__ck_mats(md__ckl *L, const unsigned char *p, uint64_t len)
     if (per < MD__CK_MAT_DBLS || per > 1000 || n > 0x7fffffff || len != 8 + n * (32 + 8 * per))
         return md__ck_bad(L, "MATS chunk: bad count or length");
     L->t.Mats = (md_material *)md__calloc((size_t)(n ? n : 1), sizeof(md_material));
-    if (!L->t.Mats) return md__ck_bad(L, "out of memory");
+    if (!L->t.Mats) return md__ck_nomem(L, "");
     for (k = 0; k < n; k++) {
         md_material *t = &L->t.Mats[k];
         const unsigned char *e = p + 8 + k * (32 + 8 * per);
@@ -7437,7 +7660,7 @@ static int md__ck_crks(md__ckl *L, const unsigned char *p, uint64_t len)
     n = md__unle(p, 8);
     if (n > (len - 8) / MD__CK_CRACK_BYTES || len != 8 + n * MD__CK_CRACK_BYTES) return md__ck_bad(L, "CRKS chunk: bad count");
     L->t.cracks = (md_crack *)md__calloc((size_t)(n ? n : 1), sizeof(md_crack));
-    if (!L->t.cracks) return md__ck_bad(L, "out of memory");
+    if (!L->t.cracks) return md__ck_nomem(L, "");
     for (k = 0; k < n; k++) {
         const unsigned char *e = p + 8 + k * MD__CK_CRACK_BYTES;
         md_crack *c = &L->t.cracks[k];
@@ -7464,7 +7687,7 @@ static int md__ck_ids(md__ckl *L, const unsigned char *p, uint64_t len, uint64_t
     if (n > (len - *pos) / 4 || n > 0x7fffffff) return md__ck_bad(L, "GRPS chunk: %s %d claims %llu ids, %llu bytes are left", what,
                                                 which, (unsigned long long)n, (unsigned long long)(len - *pos));
     ids = (int *)md__alloc((size_t)n, sizeof(int));
-    if (!ids) return md__ck_bad(L, "out of memory");
+    if (!ids) return md__ck_nomem(L, "");
     for (k = 0; k < n; k++) {
         uint64_t id = md__unle(p + *pos + 4 * k, 4);
         if (id + 2 > (uint64_t)L->t.aNum || (k > 0 && (int)id <= ids[k - 1])) {
@@ -7499,7 +7722,7 @@ static int md__ck_grps(md__ckl *L, const unsigned char *p, uint64_t len)
     if (n > (len - 8) / 44 || n > 0x7fffffff) return md__ck_bad(L, "GRPS chunk: %llu groups cannot fit in %llu bytes",
                                               (unsigned long long)n, (unsigned long long)len);
     t->groups = (md_group *)md__calloc((size_t)(n ? n : 1), sizeof(md_group));
-    if (!t->groups) return md__ck_bad(L, "out of memory");
+    if (!t->groups) return md__ck_nomem(L, "");
     t->capGroup = (int)n;
     for (k = 0; k < n; k++) {
         md_group *g = &t->groups[k];
@@ -7525,7 +7748,7 @@ static int md__ck_grps(md__ckl *L, const unsigned char *p, uint64_t len)
     /* names are the keys of md_get_group: one per name */
     if (n > 1) {
         sorted = (const md_group **)md__alloc((size_t)n, sizeof *sorted);
-        if (!sorted) return md__ck_bad(L, "out of memory");
+        if (!sorted) return md__ck_nomem(L, "");
         for (k = 0; k < n; k++) sorted[k] = &t->groups[k];
         qsort(sorted, (size_t)n, sizeof *sorted, md__ck_cmp_group_name);
         for (k = 1; k < n && strcmp(sorted[k - 1]->name, sorted[k]->name) != 0; k++) {}
@@ -7543,7 +7766,7 @@ static int md__ck_grps(md__ckl *L, const unsigned char *p, uint64_t len)
     if (n > MD__CK_MAX_CUTS || n > (len - pos) / 8)
         return md__ck_bad(L, "GRPS chunk: %llu force cuts (at most %d, 8 bytes each)", (unsigned long long)n, MD__CK_MAX_CUTS);
     t->forceCuts = (md_force_cut *)md__calloc((size_t)(n ? n : 1), sizeof(md_force_cut));
-    if (!t->forceCuts) return md__ck_bad(L, "out of memory");
+    if (!t->forceCuts) return md__ck_nomem(L, "");
     for (k = 0; k < n; k++) {
         md_force_cut *c = &t->forceCuts[k];
         uint64_t na, nb;
@@ -7599,7 +7822,7 @@ static int md__ck_array(md__ckl *L, uint64_t len)
     /* len was checked against the bytes left, so count * size is real; the
        capacity adds at most 16 rows */
     p = md__calloc((size_t)cap, (size_t)size);
-    if (!p) return md__ck_bad(L, "out of memory for array '%s'", name);
+    if (!p) return md__ck_nomem(L, name);
     md__fset(f[hit], p);
     if (!md__ckr_read(&L->r, p, count * size)) return md__ck_bad(L, "array '%s' cut short", name);
     return 1;
@@ -7688,7 +7911,7 @@ static int md__ck_parse(md__ckl *L)
             if (*seen) return md__ck_bad(L, "chunk '%s' appears twice", tag);
             if (tag[1] != 'O' && !L->have_modl) return md__ck_bad(L, "chunk '%s' before MODL", tag);
             p = (unsigned char *)md__alloc((size_t)len, 1); /* len <= bytes left */
-            if (!p) return md__ck_bad(L, "out of memory");
+            if (!p) return md__ck_nomem(L, "");
             ok = md__ckr_read(&L->r, p, len);
             if (ok) ok = tag[1] == 'O' ? md__ck_modl(L, p, len) : tag[1] == 'A' ? md__ck_mats(L, p, len) :
                          tag[0] == 'C' ? md__ck_crks(L, p, len) : md__ck_grps(L, p, len);
@@ -7718,7 +7941,7 @@ static md_result md__ck_load(md_model *m, md__ckl *L, const char *fn)
     L->t.log = NULL; /* messages go to m, once, below */
     ok = md__ck_parse(L);
     if (!ok) {
-        md_result r = L->r.io_error ? MD_ERR_IO : MD_ERR_FORMAT;
+        md_result r = L->r.io_error ? MD_ERR_IO : L->nomem ? MD_ERR_NOMEM : MD_ERR_FORMAT;
         md_model_free(&L->t);
         return md__fail(m, r, "%s: %s (at byte %llu)", fn, L->why[0] ? L->why : "unreadable",
                         (unsigned long long)L->r.pos);
