@@ -15,7 +15,7 @@ EXAMPLES = $(patsubst examples/%.c,$(B)/%,$(wildcard examples/*.c))
 TOOLS    = $(patsubst tools/%.c,$(B)/%,$(wildcard tools/*.c))
 
 .PHONY: all test demo bench sweep examples tools clean check-compile fuzz fuzz-seeds
-all: $(B)/test_matdem $(EXAMPLES) $(TOOLS)
+all: $(B)/test_matdem $(B)/test_alloc $(EXAMPLES) $(TOOLS)
 
 $(B):
 	mkdir -p $(B)
@@ -23,14 +23,20 @@ $(B):
 $(B)/test_matdem: tests/test_matdem.c $(wildcard tests/t_*.c) tests/sink.h matdem.h | $(B)
 	$(CC) $(CFLAGS) $(OMP) -I. $< -o $@ $(LDLIBS)
 
+# the failing-allocator test: its own allocator, so its own program (no
+# OpenMP: the allocation count must not depend on the threads)
+$(B)/test_alloc: tests/test_alloc.c tests/sink.h matdem.h | $(B)
+	$(CC) $(CFLAGS) -I. $< -o $@ $(LDLIBS)
+
 $(B)/%: examples/%.c matdem.h | $(B)
 	$(CC) $(CFLAGS) $(OMP) -I. $< -o $@ $(LDLIBS)
 
 $(B)/%: tools/%.c tools/block_scene.h matdem.h | $(B)
 	$(CC) $(CFLAGS) $(TOOLOPT) $(OMP) -I. $< -o $@ $(LDLIBS)
 
-test: $(B)/test_matdem
+test: $(B)/test_matdem $(B)/test_alloc
 	./$(B)/test_matdem
+	./$(B)/test_alloc
 
 demo: $(B)/demo
 	./$(B)/demo
