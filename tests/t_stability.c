@@ -169,6 +169,76 @@ static void test_hard_nan_and_domain(void)
     md_model_free(&m);
 }
 
+/* md_step's early stops leave what its comment (section 10) says: refused
+   before the first step, the model as it was (but for the once-only
+   records); stopped by the watchdog, inside the step, after its first half.
+   (The out-of-memory stops are tested by tests/test_alloc.c.) */
+static void test_step_stops(void)
+{
+    md_model a, b;
+    tf_sink ck = {NULL, 0, 0};
+    double x[3] = {0, 0.0099, 0.0169}, y[3] = {0, 0, 0}, z[3] = {0, 0, 0};
+    double lo[3] = {-0.05, -0.1, -0.1}, hi[3] = {0.1, 0.1, 0.1}, dt;
+    unsigned long long h;
+    int64_t s0, k;
+    md_real hdt, worst = 0;
+    int i, zero = 1;
+    md_result r;
+    TEST("md_step: what an early stop leaves");
+    tc_model(&a, 9.8, 0.05, 3);
+    tc_add(&a, 2, x, y, z, 0.005, MD_MODEL);
+    md_set_standard_dt(&a);
+    CHECK(md_step(&a, 20) == MD_OK, "%s", a.error);
+    /* dT above the limit: refused, nothing changed, no step */
+    h = tc_digest(&a); s0 = a.step; dt = a.dT;
+    a.dT = 5 * md_element_period(&a, 0) / 50;
+    r = md_step(&a, 10);
+    CHECK(r == MD_ERR_UNSTABLE && a.step == s0 && tc_digest(&a) == h && a.dtCheckedValue == a.dT,
+          "a refused dT: %s, %lld steps, model %s", md_result_string(r), (long long)(a.step - s0),
+          tc_digest(&a) == h ? "as it was" : "changed");
+    a.dT = dt;
+    /* the big-overlap check: refused once, nothing changed but its flag */
+    tc_add(&a, 1, x + 2, y + 2, z + 2, 0.005, MD_MODEL); /* overlaps element 1 by 0.6 R */
+    md_set_nearby_ball(&a); /* the rows md_step would build first (derived state) */
+    h = tc_digest(&a); s0 = a.step;
+    r = md_step(&a, 10);
+    CHECK(r == MD_ERR_STATE && a.step == s0 && tc_digest(&a) == h && !a.overlapCheck,
+          "the overlap check: %s, %lld steps", md_result_string(r), (long long)(a.step - s0));
+    md_model_free(&a);
+    /* the watchdog inside a call: element 0 leaves the domain at some step;
+       a copy taken before the call, stepped to just before that step, gives
+       by hand what the stopped model must hold: x + (v + a dT / 2) dT,
+       v + a dT / 2, a = 0, the step not counted */
+    tc_model(&a, 9.8, 0, 3);
+    tc_add(&a, 2, x, y, z, 0.005, MD_MODEL);
+    md_set_domain(&a, lo, hi);
+    md_set_standard_dt(&a);
+    CHECK(md_step(&a, 5) == MD_OK, "%s", a.error);
+    a.mVX[0] = -20;
+    CHECK(md_checkpoint_write(&a, tf_sink_write, &ck) == MD_OK, "copy: %s", a.error);
+    md_model_init(&b, NULL);
+    CHECK(md_checkpoint_load_memory(&b, ck.p, ck.n) == MD_OK, "copy: %s", b.error);
+    s0 = a.step;
+    r = md_step(&a, 1000000);
+    k = a.step - s0;
+    CHECK(r == MD_ERR_UNSTABLE && strstr(a.error, "left the domain") && k > 10, "stopped after %lld steps: %s",
+          (long long)k, a.error);
+    CHECK(md_step(&b, k) == MD_OK && b.step == a.step, "the copy takes the %lld steps: %s", (long long)k, b.error);
+    hdt = (md_real)0.5 * (md_real)b.dT;
+    for (i = 0; i < b.mNum; i++) {
+        const md_real vx = b.mVX[i] + hdt * b.mAX[i], vz = b.mVZ[i] + hdt * b.mAZ[i];
+        const md_real ex = b.aX[i] + vx * (md_real)b.dT, ez = b.aZ[i] + vz * (md_real)b.dT;
+        md_real d = (md_real)fabs((double)(a.aX[i] - ex)) + (md_real)fabs((double)(a.aZ[i] - ez)) +
+                    (md_real)fabs((double)(a.mVX[i] - vx)) + (md_real)fabs((double)(a.mVZ[i] - vz));
+        if (d > worst) worst = d;
+        zero &= a.mAX[i] == 0 && a.mAY[i] == 0 && a.mAZ[i] == 0;
+    }
+    CHECK(worst < 1e-12 && zero, "the stopped model holds the first half of the step (off by %g), a = 0: %d",
+          (double)worst, zero);
+    md_model_free(&a); md_model_free(&b);
+    free(ck.p);
+}
+
 /* a 2D heap (dims 2): lands and settles with every element at y = 0 */
 static void test_hard_2d(void)
 {
@@ -281,6 +351,7 @@ static void run_stability_tests(void)
     test_hard_dt();
     test_hard_thin_wall();
     test_hard_nan_and_domain();
+    test_step_stops();
     test_hard_2d();
     test_hard_stiff_material();
     test_hard_platen_pressure();
