@@ -4118,6 +4118,18 @@ static md_result md__prime(md_model *m)
     return r;
 }
 
+/* md_step's rows before its first step: built, and rebuilt if elements were
+   moved by hand past dSide / 2 (a failure here changes nothing; found in
+   the first step, the rebuild would come after its first half) */
+static md_result md__step_rows(md_model *m)
+{
+    if (!m->needRebuild && m->nBall && m->mNum > 0) {
+        const md_real d2 = md__drift2(m);
+        if (d2 < MD__WATCH_FLAG && 4 * d2 > (md_real)(m->dSide * m->dSide)) m->needRebuild = 1;
+    }
+    return md__ensure_rows(m);
+}
+
 static md_result md__overlap_hook(md_model *m);
 MD_API md_result md_step(md_model *m, int64_t n)
 {
@@ -4133,11 +4145,7 @@ MD_API md_result md_step(md_model *m, int64_t n)
     if (!(m->dSide > 0) && m->mNum > 0)
         return md__fail(m, MD_ERR_STATE, "md_step: search margin dSide = %g must be > 0", m->dSide);
     if (n == 0) return MD_OK;
-    if (!m->needRebuild && m->nBall && m->mNum > 0) { /* moved by hand past dSide / 2: rebuild here, where a */
-        const md_real d2 = md__drift2(m);             /* failure changes nothing (section 10, md_step) */
-        if (d2 < MD__WATCH_FLAG && 4 * d2 > (md_real)(m->dSide * m->dSide)) m->needRebuild = 1;
-    }
-    if ((r = md__ensure_rows(m)) != MD_OK)
+    if ((r = md__step_rows(m)) != MD_OK)
         return md__fail(m, r, "md_step: building nBall: %s%s", md_result_string(r),
                         r == MD_ERR_UNSTABLE ? " (an element is not finite)" : "");
     if (m->contact_law == MD_LAW_USER && !m->contact_fn)
@@ -4186,15 +4194,13 @@ MD_API md_result md_step(md_model *m, int64_t n)
                for md__mirror_sync into one that sums them */
             if (!m->reference_kernel) md__mirror_sync(m);
             if ((r = md__rebuild(m)) != MD_OK) {
-                r = md__fail(m, r, "md_step: rebuilding nBall: %s%s", md_result_string(r),
-                             r == MD_ERR_UNSTABLE ? " (an element is not finite)" :
-                             " (the step was finished on the rows there were; md_step rebuilds first)");
+                r = md__fail(m, r, "md_step: rebuilding nBall: %s%s", md_result_string(r), r == MD_ERR_UNSTABLE ?
+                             " (an element is not finite)" : " (this step ran on the old rows; md_step rebuilds first)");
                 if (r != MD_ERR_NOMEM) break; /* positions moved, forces not: the model is mid-step */
-                advance = 0; /* out of memory: the rows are as they were, so finish this step on them
-                                as the last of the call, and stop after it */
+                advance = 0; /* no memory, rows as they were: end the call with this step on them */
                 m->needRebuild = 1;
-            } else
-                drift = 0;
+            }
+            drift = 0;
         }
         events = md__force_pass(m, damp, advance, &adv2);
         if (events > 0 && md__log_cracks(m) != MD_OK)
