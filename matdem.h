@@ -58,20 +58,34 @@
    Errors: every call that can fail returns md_result (MD_OK = 0). On failure
      the model is unchanged and md_last_error(m) says what was wrong and where;
      an optional log callback (m->log) hears the same message. The library
-     never prints, aborts or exits on its own. A refusal is repeated while its
-     cause stands (a dT above the stable limit is refused at every md_step).
+     never prints, aborts or exits on its own. All or nothing holds for a
+     failed allocation too (MD_ERR_NOMEM): every allocation is taken before
+     anything changes (tests/test_alloc.c refuses each one in turn). Where
+     memory is optional the call succeeds without it (a narrower row width
+     that cannot give memory back, a rebuild that can wait for the next call
+     that needs rows). A refusal is repeated while its cause stands (a dT
+     above the stable limit is refused at every md_step).
      The one thing a refusal may have done is refresh the neighbour matrix,
      as md_set_nearby_ball does (nBall, nCol, the slots' order and padding,
      nMirror, nSpan, aX0..aZ0): md_step, md_balance_standard, md_history_run,
      md_check_overlaps and the calls that bond or unbond build it before they
      can look at pairs. A rebuild keeps every pair's state and changes no
      result (the same bits as rebuilding every step, tests/t_kernel.c).
-     Exceptions, documented at the call: md_step's big-overlap refusal is
-     reported once (the next md_step runs anyway, and the message says so);
-     a stop of md_step (MD_ERR_UNSTABLE after steps ran, or out of memory) is
-     not a refusal: the model is where the steps left it; the workflow calls
-     of section 14 refuse their arguments before they change anything, but
-     a stop inside their balances leaves the model part way.
+     Exceptions, documented at the call:
+     - md_step's big-overlap refusal is reported once (the next md_step runs
+       anyway, and the message says so).
+     - a stop of md_step (MD_ERR_UNSTABLE after steps ran, or out of memory)
+       is not a refusal: the model is where the steps left it; section 10
+       says exactly what that is (at a step boundary for memory, inside a
+       step for the watchdog). So do the calls that step: md_balance_standard,
+       md_history_run, and the workflow calls that balance or load
+       (md_box_gravity_sediment, md_box_compact, md_box_reduce_gravity,
+       md_balance_bonded_model, md_box_load_test), which refuse their
+       arguments before they change anything.
+     - a crack log that cannot grow loses entries, not the work: md_step
+       steps on (and returns MD_ERR_NOMEM at the end); md_move_elements,
+       which first brings the forces up to date as md_step would, returns
+       MD_ERR_NOMEM before moving anything.
 
    ----------------------------------------------------------------------------
    PART 2: REFERENCE
@@ -646,7 +660,10 @@ MD_API md_result md_define_model_element(md_model *m, int n, const int *ids, int
 MD_API md_result md_add_fix_id(md_model *m, char direction, int n, const int *ids);
 MD_API md_result md_remove_fix_id(md_model *m, char direction, int n, const int *ids);
 /* explicit move of any elements (walls and fixed DOF too), by (dx, dy, dz) each;
-   the work done against contact and body forces is booked as external work */
+   the work done against contact and body forces is booked as external work.
+   After the model changed it first computes the forces at the present
+   positions (as md_step would); if the crack log cannot grow there, those
+   cracks are lost and it returns MD_ERR_NOMEM before moving anything. */
 MD_API md_result md_move_elements(md_model *m, int n, const int *ids,
                                   const md_real *dx, const md_real *dy, const md_real *dz);
 /* damping: mVis = vRate * 2 sqrt(m sqrt(kn^2 + ks^2)) for every active element */
@@ -747,7 +764,43 @@ MD_API double md_element_period(const md_model *m, int i);
 /* standard dT (min period / 50, rounded down to one significant digit) */
 MD_API double md_standard_dt(const md_model *m);
 MD_API md_result md_set_standard_dt(md_model *m);
-/* take n steps of dT */
+/* Take n steps of dT; m->step and m->time count the steps taken. md_step
+   is the one call that can fail after changing the model (stepping is not
+   undone). What it leaves when it returns an error:
+   - refused before the first step: MD_ERR_ARG (n < 0), MD_ERR_STATE (dT or
+     dSide not set, a user law without its callback, the big-overlap check),
+     MD_ERR_UNSTABLE (dT above the watchdog's limit), MD_ERR_NOMEM (building
+     nBall, the damping arrays): no step taken, the model as it was, except
+     the once-only record of the overlap check: it is not made again
+     (overlapCheck cleared: md_step again runs). A refused dT is refused
+     again at every call while it stands. nBall may have been rebuilt
+     (derived state, the same pairs).
+   - out of memory for a neighbour rebuild during the call: the step that
+     needed it is finished on the rows there are, as the last step of the
+     call, and md_step returns MD_ERR_NOMEM. The model is as after
+     md_step(m, steps taken), except that this step ran on the rows of the
+     last rebuild: a pair that came into range during it (overlapping by at
+     most what the two elements travelled in it) had no force in it.
+     needRebuild is set, so the next md_step rebuilds before its first step
+     (and refuses there if memory is still short). Elements moved by hand
+     past dSide / 2 are rebuilt for before the first step, so this happens
+     only to drift of the call's own steps.
+   - out of memory for the crack log: stepping goes on to the n-th step and
+     md_step returns MD_ERR_NOMEM; the bonds broke and their heat is booked,
+     but the cracks that found no room are missing from m->cracks (nCrack
+     counts those logged). The model is otherwise as after a success.
+   - the watchdog (MD_ERR_UNSTABLE: an element not finite, moving more than
+     dSide / 2 in one step, or out of the domain set by md_set_domain; or dT
+     above the limit at the check every 1000 steps), or an element not
+     finite at a rebuild with the watchdog off: md_step stops inside the
+     step, after its first half: positions, aDX.. and velocities are those
+     of the half step (x + v dT + a dT^2 / 2, v + a dT / 2), mAX.. are zero,
+     the forces (nFn.., cFilter) are an earlier step's, and m->step does not
+     count the step. Such a model is no longer physical; go back to a
+     checkpoint.
+   In every case both rows of each pair agree (the mirror slots are written)
+   and the model's arrays are consistent, so it can be saved, drawn, freed
+   or stepped again. */
 MD_API md_result md_step(md_model *m, int64_t n);
 /* MatDEM d.balance('Standard', x): x * 50 * packNum steps, packNum = elements
    along the model's longest side (-1 when x is not >= 0 or the count would
@@ -997,7 +1050,8 @@ typedef struct md_box {
    bacB are empty in 2D). Sets the standard dT. A model that holds elements
    or groups is refused at once (MD_ERR_STATE): build the box first, then add
    to it; so is a box of more than MD_MAX_BUILD elements, or one reaching
-   past MD_MAX_COORD (estimated before anything is made). */
+   past MD_MAX_COORD (estimated before anything is made). Out of memory,
+   the model is left empty again. */
 MD_API md_result md_box_build(md_model *m, const md_box_desc *desc, md_box *box);
 
 /* gravity deposition (MatDEM B.gravitySediment) */
@@ -1359,8 +1413,8 @@ MD_API md_result md_checkpoint_save(md_model *m, const char *path);
 #endif
 /* Replace *m (initialised by md_model_init or a previous load) by the saved
    model; m keeps its log callback. A damaged, truncated or foreign file
-   gives MD_ERR_FORMAT (MD_ERR_IO if it cannot be read) and leaves m as it
-   was. Every count is checked against the bytes that are really there
+   gives MD_ERR_FORMAT (MD_ERR_IO if it cannot be read, MD_ERR_NOMEM if
+   memory runs out) and leaves m as it was. Every count is checked against the bytes that are really there
    before anything is allocated. */
 #ifndef MATDEM_NO_STDIO
 MD_API md_result md_checkpoint_load(md_model *m, const char *path);
@@ -2049,7 +2103,10 @@ MD_API md_result md_model_init(md_model *m, const md_model_desc *desc)
     m->nCol = 1;
     m->aNum = 1; /* the virtual element */
     n = md__a_fields(m, f);
-    if (md__alloc_fields(f, n, 16) != MD_OK) return md__fail(m, MD_ERR_NOMEM, "md_model_init: out of memory");
+    if (md__alloc_fields(f, n, 16) != MD_OK) { /* empty, as md_model_free leaves it */
+        md_model_free(m);
+        return md__fail(m, MD_ERR_NOMEM, "md_model_init: out of memory");
+    }
     m->capA = 16;
     n = md__m_fields(m, f);
     if (md__alloc_fields(f, n, 16) != MD_OK) {
@@ -2235,65 +2292,88 @@ static md_result md__prime(md_model *m);
 static md_result md__log_cracks(md_model *m);
 static void md__renumber_extra(md_model *m, const int *old2new, int aOld);
 
-/* The arrays of a renumbering, taken all before anything changes: the
-   three tables at their new capacities, each array by its own entry size
-   (the slot arrays at the present width), the inverse map and the marks of
-   new actives. All or none. */
-typedef struct md__renum {
-    md__field fa[MD__MAX_FIELDS], fm[MD__MAX_FIELDS], fs[MD__MAX_FIELDS];
-    void *na[MD__MAX_FIELDS], *nm[MD__MAX_FIELDS], *ns[MD__MAX_FIELDS];
-    int nfa, nfm, nfs, kb, capA, capM;  /* kb: nBall's index in fs, -1 without rows */
-    int *new2old;
-    unsigned char *fresh;
-} md__renum;
-
-static void md__renum_free(md__renum *R)
+/* The row width a renumbering needs: the present one, or more where a new
+   active (a wall before) takes a slot for each active partner whose row
+   holds it; cnt[new id] gets those counts. */
+static int md__renumber_width(const md_model *m, const int *old2new, int mNew, int *cnt)
 {
-    int k;
-    for (k = 0; k < R->nfa; k++) md__free(R->na[k]);
-    for (k = 0; k < R->nfm; k++) md__free(R->nm[k]);
-    for (k = 0; k < R->nfs; k++) md__free(R->ns[k]);
-    md__free(R->new2old); md__free(R->fresh);
-}
-
-static md_result md__renum_alloc(md_model *m, md__renum *R, int mNew, int aNew)
-{
-    int k, ok = 1;
-    memset(R, 0, sizeof *R);
-    R->nfa = md__a_fields(m, R->fa); R->nfm = md__m_fields(m, R->fm); R->nfs = md__slot_fields(m, R->fs, 0);
-    R->capA = aNew > 16 ? aNew : 16; R->capM = mNew > 16 ? mNew : 16; R->kb = -1;
-    R->new2old = (int *)md__alloc((size_t)aNew, sizeof(int));
-    R->fresh = (unsigned char *)md__calloc((size_t)R->capM, 1);
-    ok = R->new2old && R->fresh;
-    for (k = 0; k < R->nfa; k++) ok &= (R->na[k] = md__calloc((size_t)R->capA, R->fa[k].size)) != NULL;
-    for (k = 0; k < R->nfm; k++) ok &= (R->nm[k] = md__calloc((size_t)R->capM, R->fm[k].size)) != NULL;
-    for (k = 0; k < R->nfs; k++) {
-        ok &= (R->ns[k] = md__calloc((size_t)R->capM * m->nCol, R->fs[k].size)) != NULL;
-        if (R->fs[k].loc == (void *)&m->nBall) R->kb = k;
+    int o, s, W = m->nCol, Wn = W;
+    if (!m->nBall) return W;
+    for (o = 0; o < m->mNum; o++) {
+        if (old2new[o] < 0 || old2new[o] >= mNew) continue; /* deleted, or a wall now: no row */
+        for (s = 0; s < W; s++) {
+            const int j = m->nBall[(size_t)o * W + s];
+            int jn;
+            if (j < m->mNum || j == m->aNum - 1) continue; /* only a wall can become a new active */
+            jn = old2new[j];
+            if (jn >= 0 && jn < mNew && ++cnt[jn] > Wn) Wn = cnt[jn];
+        }
     }
-    if (!ok) { md__renum_free(R); return MD_ERR_NOMEM; }
-    return MD_OK;
+    return Wn;
 }
 
-/* new row i from old row o: the slots of neighbours that stay, ids
-   remapped, every array by its own entry size; the rest of the row is
-   marked -1 (cleared after the commit) */
-static void md__renum_row(const md_model *m, md__renum *R, int i, int o, const int *old2new)
+/* the element and active arrays in the new order, into na and nm */
+static void md__renumber_elements(md_model *m, const int *new2old, int mNew, int aNew,
+                                  const md__field *fa, int nfa, void **na,
+                                  const md__field *fm, int nfm, void **nm)
+{
+    int i, k, o;
+    for (i = 0; i < aNew; i++) {
+        o = new2old[i];
+        for (k = 0; k < nfa; k++)
+            memcpy((char *)na[k] + (size_t)i * fa[k].size, (char *)md__fget(fa[k]) + (size_t)o * fa[k].size, fa[k].size);
+        if (i < mNew && o < m->mNum)
+            for (k = 0; k < nfm; k++)
+                memcpy((char *)nm[k] + (size_t)i * fm[k].size, (char *)md__fget(fm[k]) + (size_t)o * fm[k].size, fm[k].size);
+    }
+}
+
+/* the rows, into ns at width Wn (ns[kb] is nBall; kb < 0: no rows, nothing
+   to move): the slots of elements that stay active, ids remapped (deleted
+   neighbours dropped); every other slot is marked -1 and cleared after the
+   commit. Every array is copied by its own entry size. */
+static void md__renumber_rows(md_model *m, const int *old2new, const int *new2old, int mNew, int Wn,
+                              const md__field *fs, int nfs, void **ns, int kb)
 {
     const int W = m->nCol;
-    int s, k, w = 0;
-    int *nb = (int *)R->ns[R->kb];
-    for (s = 0; o < m->mNum && s < W; s++) {
-        const size_t from = (size_t)o * W + s;
-        const int j = m->nBall[from], nj = old2new[j];
-        if (j == m->aNum - 1 || nj < 0) continue;
-        for (k = 0; k < R->nfs; k++)
-            memcpy((char *)R->ns[k] + ((size_t)i * W + w) * R->fs[k].size,
-                   (char *)md__fget(R->fs[k]) + from * R->fs[k].size, R->fs[k].size);
-        nb[(size_t)i * W + w] = nj;
-        w++;
+    int i, s, k;
+    int *nb = kb >= 0 ? (int *)ns[kb] : NULL;
+    for (i = 0; i < mNew && nb; i++) {
+        int w = 0, o = new2old[i];
+        if (o < m->mNum)
+            for (s = 0; s < W; s++) {
+                size_t from = (size_t)o * W + s;
+                int j = m->nBall[from], nj = old2new[j];
+                if (j == m->aNum - 1 || nj < 0) continue;
+                for (k = 0; k < nfs; k++)
+                    memcpy((char *)ns[k] + ((size_t)i * Wn + w) * fs[k].size,
+                           (char *)md__fget(fs[k]) + from * fs[k].size, fs[k].size);
+                nb[(size_t)i * Wn + w] = nj;
+                w++;
+            }
+        for (; w < Wn; w++) nb[(size_t)i * Wn + w] = -1;
     }
-    for (; w < W; w++) nb[(size_t)i * W + w] = -1;
+}
+
+/* after the commit: each new active (new2old >= mOld) takes, in its row,
+   the state of every pair an active partner's row holds, mirrored; its
+   other pairs come with the next rebuild */
+static void md__renumber_partners(md_model *m, const int *new2old, int mOld, int *fill)
+{
+    const int W = m->nCol;
+    int i, s;
+    for (i = 0; i < m->mNum; i++) {
+        if (new2old[i] >= mOld) continue;
+        for (s = 0; s < W; s++) {
+            const size_t a = (size_t)i * W + s;
+            const int j = m->nBall[a];
+            size_t t;
+            if (j >= m->mNum || new2old[j] < mOld) continue;
+            t = (size_t)j * W + fill[j]++; /* i ascends: the row stays sorted */
+            m->nBall[t] = i;
+            md__copy_slot_mirrored(m, t, a);
+        }
+    }
 }
 
 /* Renumber every element: old id o becomes old2new[o] (-1: deleted), the
@@ -2301,67 +2381,67 @@ static void md__renum_row(const md_model *m, md__renum *R, int i, int o, const i
    map to aNew - 1. All memory is taken before anything changes, so a refusal
    leaves the model as it was. Rows of elements that stay active keep their
    slots (ids remapped, re-sorted); rows of new actives take the mirrored
-   state of their partners after the rebuild at the end. Slot arrays without
-   rows (bond arrays of a model that had no actives) hold no state: they
-   come back empty. */
+   state of their partners. Then nBall is rebuilt where memory allows; if
+   not, needRebuild stays set and the next call that needs rows builds them
+   (the same rows: every slot with state is already in place). Slot arrays
+   without rows (bond arrays of a model that had no actives) hold no state:
+   they come back empty. */
 static md_result md__renumber(md_model *m, const int *old2new, int mNew, int aNew)
 {
-    md__renum R;
-    const int aOld = m->aNum, mOld = m->mNum, W = m->nCol;
-    int k, o, i, s;
-    if (md__renum_alloc(m, &R, mNew, aNew) != MD_OK) return MD_ERR_NOMEM;
-    for (i = 0; i < aNew; i++) R.new2old[i] = -1;
-    for (o = 0; o < aOld; o++)
-        if (old2new[o] >= 0) R.new2old[old2new[o]] = o;
-    /* element and active arrays */
-    for (i = 0; i < aNew; i++) {
-        o = R.new2old[i];
-        for (k = 0; k < R.nfa; k++)
-            memcpy((char *)R.na[k] + (size_t)i * R.fa[k].size, (char *)md__fget(R.fa[k]) + (size_t)o * R.fa[k].size, R.fa[k].size);
-        if (i < mNew && o < mOld)
-            for (k = 0; k < R.nfm; k++)
-                memcpy((char *)R.nm[k] + (size_t)i * R.fm[k].size, (char *)md__fget(R.fm[k]) + (size_t)o * R.fm[k].size, R.fm[k].size);
-        if (i < mNew && o >= mOld) R.fresh[i] = 1;
+    md__field fa[MD__MAX_FIELDS], fm[MD__MAX_FIELDS], fs[MD__MAX_FIELDS];
+    void *na[MD__MAX_FIELDS], *nm[MD__MAX_FIELDS], *ns[MD__MAX_FIELDS];
+    int nfa = md__a_fields(m, fa), nfm = md__m_fields(m, fm), nfs = md__slot_fields(m, fs, 0);
+    int aOld = m->aNum, mOld = m->mNum, Wn = 0, capA = aNew > 16 ? aNew : 16;
+    int capM = mNew > 16 ? mNew : 16, k, o, i, s, ok, kb = -1;
+    int *new2old = (int *)md__alloc((size_t)aNew, sizeof(int)), *cnt = (int *)md__calloc((size_t)capM, sizeof(int));
+    ok = new2old && cnt;
+    if (ok) Wn = md__renumber_width(m, old2new, mNew, cnt);
+    for (k = 0; k < nfa; k++) ok &= (na[k] = ok ? md__calloc((size_t)capA, fa[k].size) : NULL) != NULL;
+    for (k = 0; k < nfm; k++) ok &= (nm[k] = ok ? md__calloc((size_t)capM, fm[k].size) : NULL) != NULL;
+    for (k = 0; k < nfs; k++) {
+        ok &= (ns[k] = ok ? md__calloc((size_t)capM * Wn, fs[k].size) : NULL) != NULL;
+        if (fs[k].loc == (void *)&m->nBall) kb = k;
     }
-    if (R.kb >= 0)
-        for (i = 0; i < mNew; i++) md__renum_row(m, &R, i, R.new2old[i], old2new);
+    if (!ok) {
+        for (k = 0; k < nfa; k++) md__free(na[k]);
+        for (k = 0; k < nfm; k++) md__free(nm[k]);
+        for (k = 0; k < nfs; k++) md__free(ns[k]);
+        md__free(new2old); md__free(cnt);
+        return MD_ERR_NOMEM;
+    }
+    for (i = 0; i < aNew; i++) new2old[i] = -1;
+    for (o = 0; o < aOld; o++)
+        if (old2new[o] >= 0) new2old[old2new[o]] = o;
+    md__renumber_elements(m, new2old, mNew, aNew, fa, nfa, na, fm, nfm, nm);
+    md__renumber_rows(m, old2new, new2old, mNew, Wn, fs, nfs, ns, kb);
     /* commit */
-    for (k = 0; k < R.nfa; k++) { md__free(md__fget(R.fa[k])); md__fset(R.fa[k], R.na[k]); }
-    for (k = 0; k < R.nfm; k++) { md__free(md__fget(R.fm[k])); md__fset(R.fm[k], R.nm[k]); }
-    for (k = 0; k < R.nfs; k++) { md__free(md__fget(R.fs[k])); md__fset(R.fs[k], R.ns[k]); }
-    m->aNum = aNew; m->mNum = mNew; m->capA = R.capA; m->capM = R.capM;
-    if (R.kb < 0 && m->nBondRate) { /* no rows: every slot is empty, at rate 1 */
+    for (k = 0; k < nfa; k++) { md__free(md__fget(fa[k])); md__fset(fa[k], na[k]); }
+    for (k = 0; k < nfm; k++) { md__free(md__fget(fm[k])); md__fset(fm[k], nm[k]); }
+    for (k = 0; k < nfs; k++) { md__free(md__fget(fs[k])); md__fset(fs[k], ns[k]); }
+    md__free(m->nMirror); md__free(m->nSpan); /* derived from the old numbering */
+    m->nMirror = m->nSpan = NULL;
+    m->aNum = aNew; m->mNum = mNew; m->capA = capA; m->capM = capM; m->nCol = Wn;
+    if (kb < 0 && m->nBondRate) { /* no rows: every slot is empty, at rate 1 */
         size_t a;
-        for (a = 0; a < (size_t)R.capM * W; a++) m->nBondRate[a] = 1;
+        for (a = 0; a < (size_t)capM * Wn; a++) m->nBondRate[a] = 1;
     }
     for (i = 0; i < mNew; i++) {
         if (m->nBall) {
-            for (s = 0; s < W; s++)
-                if (m->nBall[(size_t)i * W + s] < 0) md__slot_clear(m, (size_t)i * W + s);
+            for (s = 0; s < Wn; s++)
+                if (m->nBall[(size_t)i * Wn + s] < 0) md__slot_clear(m, (size_t)i * Wn + s);
             md__row_sort(m, i);
         }
-        if (R.fresh[i]) md__init_active(m, i);
+        if (new2old[i] >= mOld) md__init_active(m, i);
     }
+    if (m->nBall) { memset(cnt, 0, (size_t)capM * sizeof(int)); md__renumber_partners(m, new2old, mOld, cnt); }
     md__update_virtual(m);
     md__renumber_extra(m, old2new, aOld);
     m->needRebuild = 1;
     m->needPrime = 1;
-    /* new actives: rebuild, then take their partners' state, mirrored */
-    if (md__rebuild(m) == MD_OK)
-        for (i = 0; i < mNew; i++) {
-            if (!R.fresh[i]) continue;
-            for (s = 0; s < m->nCol; s++) {
-                size_t a = (size_t)i * m->nCol + s;
-                int j = m->nBall[a], t;
-                if (j >= mNew || R.fresh[j]) continue;
-                t = md_find_slot(m, j, i);
-                if (t >= 0) md__copy_slot_mirrored(m, a, (size_t)j * m->nCol + t);
-            }
-        }
-    md__free(R.new2old); md__free(R.fresh);
+    (void)md__rebuild(m); /* may fail (memory): then needRebuild stays set */
+    md__free(new2old); md__free(cnt);
     return MD_OK;
 }
-
 
 /* ids held outside the arrays: the crack log and the group table */
 static void md__renumber_extra(md_model *m, const int *old2new, int aOld)
@@ -3314,24 +3394,43 @@ static int md__row_count(const md_model *m, const md__grid *g, int i)
     return n;
 }
 
-/* change the row width to Wn, keeping every row's first min(W, Wn) slots */
+/* the bytes a block from md__alloc was asked for (its header keeps them) */
+static size_t md__block_bytes(const void *p) { return p ? md__hdr_get(p, 1) : 0; }
+
+/* room in every slot array for rows of Wn slots, moving nothing: all or
+   nothing in effect (the arrays grown before a failure are only larger) */
+static md_result md__slots_reserve(md_model *m, int Wn)
+{
+    md__field f[MD__MAX_FIELDS];
+    int nf = md__slot_fields(m, f, 0), k;
+    const size_t need = (size_t)m->capM * Wn;
+    for (k = 0; k < nf; k++) {
+        void *p = md__fget(f[k]), *q;
+        if (md__block_bytes(p) >= need * f[k].size) continue;
+        q = md__realloc(p, need * f[k].size);
+        if (!q) return MD_ERR_NOMEM;
+        md__fset(f[k], q);
+    }
+    return MD_OK;
+}
+
+/* change the row width to Wn, keeping every row's first min(W, Wn) slots;
+   the memory is taken first, so a failure leaves every array as it was */
 static md_result md__restride(md_model *m, int Wn)
 {
     md__field f[MD__MAX_FIELDS];
     int nf = md__slot_fields(m, f, 0), W = m->nCol, k, i, s;
     size_t rows = (size_t)m->capM;
+    md_result r;
     if (Wn == W) return MD_OK;
+    if (Wn > W && (r = md__slots_reserve(m, Wn)) != MD_OK) return r;
     for (k = 0; k < nf; k++) {
         char *p = (char *)md__fget(f[k]);
         size_t z = f[k].size;
-        if (Wn > W) {
-            p = (char *)md__realloc(p, rows * Wn * z);
-            if (!p) return MD_ERR_NOMEM; /* arrays done so far are only larger */
-            md__fset(f[k], p);
+        if (Wn > W)
             for (i = m->mNum - 1; i >= 0; i--) memmove(p + (size_t)i * Wn * z, p + (size_t)i * W * z, (size_t)W * z);
-        } else {
+        else
             for (i = 0; i < m->mNum; i++) memmove(p + (size_t)i * Wn * z, p + (size_t)i * W * z, (size_t)Wn * z);
-        }
     }
     m->nCol = Wn;
     if (Wn > W)
@@ -3392,14 +3491,14 @@ static md_result md__ensure_bonds(md_model *m)
    of every slot array, each copy starting on a 16-byte boundary so that
    every value in it is aligned for its type (the one-byte arrays would
    leave the next one misaligned). The rebuild allocates
-   md__row_scratch_bytes per thread, a multiple of 64. */
+   md__row_scratch_bytes per thread at row width W, a multiple of 64. */
 #define MD__ALIGN16(x) (((x) + 15) / 16 * 16)
-static size_t md__row_scratch_bytes(md_model *m)
+static size_t md__row_scratch_bytes(md_model *m, int W)
 {
     md__field f[MD__MAX_FIELDS];
     int nf = md__slot_fields(m, f, 0), k;
-    size_t per = MD__ALIGN16((size_t)m->nCol * sizeof(int));
-    for (k = 0; k < nf; k++) per += MD__ALIGN16((size_t)m->nCol * f[k].size);
+    size_t per = MD__ALIGN16((size_t)W * sizeof(int));
+    for (k = 0; k < nf; k++) per += MD__ALIGN16((size_t)W * f[k].size);
     return (per + 63) / 64 * 64;
 }
 
@@ -3413,22 +3512,24 @@ static void md__row_update(md_model *m, md__grid *g, int i, int c, const int *nb
     size_t base = (size_t)i * W, off = MD__ALIGN16((size_t)W * sizeof(int));
     char *old[MD__MAX_FIELDS] = {NULL};
     const unsigned char *oldB = NULL;
-    const md_real *oldC = NULL;
+    const char *oldC = NULL; /* md_real entries, maybe unaligned in the scratch: read by memcpy */
     int *ids = (int *)scratch, *oldIds;
     for (k = 0; k < nf; k++) { /* copy the old row out */
         old[k] = (char *)scratch + off;
         memcpy(old[k], (char *)md__fget(f[k]) + base * f[k].size, (size_t)W * f[k].size);
         off += MD__ALIGN16((size_t)W * f[k].size);
         if (f[k].loc == (void *)&m->bFilter) oldB = (const unsigned char *)old[k];
-        if (f[k].loc == (void *)&m->nClump) oldC = (const md_real *)old[k];
+        if (f[k].loc == (void *)&m->nClump) oldC = old[k];
     }
     oldIds = (int *)old[0];
     n = md__search(m, g, i, c, nb, nnb, ids, W, MD__REV_NONE);
     for (a = (int)g->rstart[i]; a < (int)g->rstart[i + 1] && n < W; a++) ids[n++] = g->rids[a];
     for (s = 0; s < W; s++) {
         int j = oldIds[s];
+        md_real c = 0;
         if (j == m->aNum - 1) continue;
-        kept = (oldB && oldB[s]) || (oldC && oldC[s] != 0);
+        if (oldC) memcpy(&c, oldC + (size_t)s * sizeof c, sizeof c);
+        kept = (oldB && oldB[s]) || c != 0;
         if (kept && !md__in_range(m, i, j) && n < W) ids[n++] = j;
     }
     if (n > 32) qsort(ids, (size_t)n, sizeof *ids, md__cmp_int);
@@ -3448,6 +3549,25 @@ static void md__row_update(md_model *m, md__grid *g, int i, int c, const int *nb
     }
 }
 
+/* room for nMirror and nSpan at row width W (none past 255); grows only,
+   so a rebuild takes it before it changes anything, and the build after
+   needs no memory. The old contents stay (they are rebuilt before use). */
+static md_result md__mirror_reserve(md_model *m, int W)
+{
+    const size_t n = (size_t)m->mNum * W, n2 = (size_t)2 * m->mNum;
+    unsigned char *p;
+    if (W > 255 || n == 0) return MD_OK;
+    if (md__block_bytes(m->nMirror) < n) {
+        if (!(p = (unsigned char *)md__realloc(m->nMirror, n))) return MD_ERR_NOMEM;
+        m->nMirror = p;
+    }
+    if (md__block_bytes(m->nSpan) < n2) {
+        if (!(p = (unsigned char *)md__realloc(m->nSpan, n2))) return MD_ERR_NOMEM;
+        m->nSpan = p;
+    }
+    return MD_OK;
+}
+
 /* nMirror: for each slot (i, s) with an active neighbour j, the slot of i in
    row j, so the fast kernel writes a pair's mirror without a search; and
    nSpan: where row i's own pairs (j > i) begin and where its padding
@@ -3457,18 +3577,13 @@ static md_result md__mirror_build(md_model *m)
 {
     const int W = m->nCol;
     const size_t n = (size_t)m->mNum * W;
-    unsigned char *p, *q;
     int i;
     if (W > 255 || n == 0) {
         md__free(m->nMirror); md__free(m->nSpan);
         m->nMirror = m->nSpan = NULL;
         return MD_OK;
     }
-    p = (unsigned char *)md__realloc(m->nMirror, n);
-    if (p) m->nMirror = p;
-    q = (unsigned char *)md__realloc(m->nSpan, (size_t)2 * m->mNum);
-    if (q) m->nSpan = q;
-    if (!p || !q) {
+    if (md__mirror_reserve(m, W) != MD_OK) {
         md__free(m->nMirror); md__free(m->nSpan);
         m->nMirror = m->nSpan = NULL;
         return MD_ERR_NOMEM;
@@ -3488,32 +3603,51 @@ static md_result md__mirror_build(md_model *m)
     return MD_OK;
 }
 
-/* the rows from the grid's count pass: width, scratch, then each row of
-   each cell updated in place */
-static md_result md__rows_from_grid(md_model *m, md__grid *g)
+/* the row width a rebuild needs: its longest row (at least 1) */
+static int md__rebuild_width(md_model *m, md__grid *g)
 {
-    int i, maxc = 0, threads = md__thread_count();
-    size_t per;
-    md_result r;
+    int i, maxc = 0;
     MD__OMP_FOR_MAX(maxc)
     for (i = 0; i < m->mNum; i++) {
         int c = md__row_count(m, g, i);
         if (c > maxc) maxc = c;
     }
-    if (maxc < 1) maxc = 1;
-    /* first build: allocate at the final width, unless slot arrays are
-       there already (bond arrays of a model that had no actives): then
-       at theirs, and every array changes width together below */
-    if (!m->nBall && !m->bFilter && !m->nClump) m->nCol = maxc;
-    if ((r = md__ensure_slots(m)) != MD_OK) return r;
-    if (maxc > m->nCol && (r = md__restride(m, maxc)) != MD_OK) return r;
-    per = md__row_scratch_bytes(m);
-    if (per * threads > m->capScratch) {
-        unsigned char *p = (unsigned char *)md__realloc(m->rowScratch, per * threads);
+    return maxc < 1 ? 1 : maxc;
+}
+
+/* every allocation of a rebuild to width maxc, before anything changes:
+   the slot arrays (first build) or their growth, the row scratch, the
+   mirror. A failure leaves the rows as they were (only larger blocks). */
+static md_result md__rebuild_reserve(md_model *m, int maxc)
+{
+    /* no slot arrays yet: allocate at the final width; else (rows, or the
+       bond arrays of a model that had no actives) at theirs, and every
+       array changes width together */
+    const int first = !m->nBall && !m->bFilter && !m->nClump;
+    const int W = first || maxc > m->nCol ? maxc : m->nCol; /* the width while rows update */
+    size_t need;
+    md_result r;
+    if (first) {
+        const int w0 = m->nCol;
+        m->nCol = maxc;
+        if ((r = md__ensure_slots(m)) != MD_OK) { m->nCol = w0; return r; }
+    } else if ((r = md__ensure_slots(m)) != MD_OK || (r = md__slots_reserve(m, W)) != MD_OK)
+        return r;
+    need = md__row_scratch_bytes(m, W) * (size_t)md__thread_count();
+    if (need > m->capScratch) {
+        unsigned char *p = (unsigned char *)md__realloc(m->rowScratch, need);
         if (!p) return MD_ERR_NOMEM;
         m->rowScratch = p;
-        m->capScratch = per * threads;
+        m->capScratch = need;
     }
+    return md__mirror_reserve(m, maxc);
+}
+
+/* each row of each cell updated in place, at the present width (its
+   scratch reserved) */
+static void md__rows_update(md_model *m, md__grid *g)
+{
+    const size_t per = md__row_scratch_bytes(m, m->nCol);
 #ifdef _OPENMP
 #pragma omp parallel if (m->mNum >= MD__OMP_MIN_ROWS)
 #endif
@@ -3531,22 +3665,29 @@ static md_result md__rows_from_grid(md_model *m, md__grid *g)
             md__row_update(m, g, row, c, nb, nnb, mine);
         }
     }
-    if (maxc < m->nCol && (r = md__restride(m, maxc)) != MD_OK) return r;
-    return md__mirror_build(m);
 }
 
+/* Rebuild nBall at the present positions. Every allocation comes first
+   (the cell grid is scratch, then md__rebuild_reserve), so a failure (out
+   of memory, or an element not finite) leaves the rows, their state and
+   needRebuild as they were. */
 static md_result md__rebuild(md_model *m)
 {
     int e;
     md_result r;
     if (m->mNum > 0) {
         md__grid g;
+        int maxc;
         if ((r = md__grid_build(m, &g)) != MD_OK) return r;
-        r = md__rows_from_grid(m, &g);
+        maxc = md__rebuild_width(m, &g);
+        if ((r = md__rebuild_reserve(m, maxc)) != MD_OK) { md__grid_free(&g); return r; }
+        if (maxc > m->nCol) md__restride(m, maxc); /* reserved: cannot fail */
+        md__rows_update(m, &g);
         md__grid_free(&g);
-        if (r != MD_OK) return r;
+        if (maxc < m->nCol) md__restride(m, maxc); /* narrower: needs no memory */
+        md__mirror_build(m);                       /* reserved: cannot fail */
     } else if (m->nCol != 1) { /* no rows: the width of none (what the loader expects) */
-        if ((r = md__restride(m, 1)) != MD_OK) return r;
+        md__restride(m, 1);                        /* narrower: needs no memory */
         md__mirror_build(m);
     }
     for (e = 0; e < m->aNum; e++) { m->aX0[e] = m->aX[e]; m->aY0[e] = m->aY[e]; m->aZ0[e] = m->aZ[e]; }
@@ -3630,12 +3771,15 @@ static md_result md__bond_sets(md_model *m, int n1, const int *ids1, int n2, con
     if (!m) return MD_ERR_ARG;
     if ((r = md__check_set(m, n1, ids1, fn)) != MD_OK || (r = md__check_set(m, n2, ids2, fn)) != MD_OK) return r;
     if (!isfinite(gap_max)) return md__fail(m, MD_ERR_ARG, "%s: gap must be finite", fn);
-    if ((r = md__ensure_rows(m)) != MD_OK || (bond && (r = md__ensure_bonds(m)) != MD_OK))
-        return md__fail(m, r, "%s: out of memory", fn);
-    if (!m->bFilter) return MD_OK; /* nothing bonded, nothing to break */
+    /* memory first: the masks, the rows (a rebuild, derived state), the bond arrays */
     in1 = md__mask(m, n1, ids1);
     in2 = md__mask(m, n2, ids2);
-    if (!in1 || !in2) { md__free(in1); md__free(in2); return md__fail(m, MD_ERR_NOMEM, "%s: out of memory", fn); }
+    if (!in1 || !in2) r = MD_ERR_NOMEM;
+    else if ((r = md__ensure_rows(m)) == MD_OK && bond) r = md__ensure_bonds(m);
+    if (r != MD_OK || !m->bFilter) { /* !bFilter: nothing bonded, nothing to break */
+        md__free(in1); md__free(in2);
+        return r == MD_OK ? MD_OK : md__fail(m, r, "%s: %s", fn, md_result_string(r));
+    }
     for (i = 0; i < m->mNum; i++)
         for (s = 0; s < m->nCol; s++) {
             size_t a = (size_t)i * m->nCol + s;
@@ -4757,7 +4901,7 @@ static md_result md__watch(md_model *m)
 /* dT against the stiffest element: beyond 4 x the standard step (1/12.5 of
    the shortest element period) velocity Verlet becomes unstable in a dense
    packing (MatDEM's own advice is "at most 4 x"). */
-static md_result md__check_dt(md_model *m)
+static md_result md__check_dt(md_model *m, int record)
 {
     int i, worst = -1;
     double tmin = 0;
@@ -4765,16 +4909,18 @@ static md_result md__check_dt(md_model *m)
         double t = md_element_period(m, i);
         if (t > 0 && (worst < 0 || t < tmin)) { tmin = t; worst = i; }
     }
-    /* only a dT that passed is remembered: a refused one is checked (and
-       refused) again at every call while it stands, and the refusal
-       changes nothing */
+    /* only a dT that passed is remembered (record = 1): a refused one is
+       checked (and refused) again at every call while it stands, and the
+       refusal changes nothing */
     if (worst >= 0 && m->dT > tmin / 12.5 * (1 + 1e-12))
         return md__fail(m, MD_ERR_UNSTABLE, "md_step: dT = %g s is above the stable limit %g s (4 x the standard "
                         "step, 1/12.5 of the period %g s of element %d, kn = %g N/m, m = %g kg): lower dT "
                         "(md_set_standard_dt), or set m->watchdog = 0 to run anyway",
                         m->dT, tmin / 12.5, tmin, worst, (double)m->aKN[worst], (double)m->mM[worst]);
-    m->dtChecked = m->step;
-    m->dtCheckedValue = m->dT;
+    if (record) {
+        m->dtChecked = m->step;
+        m->dtCheckedValue = m->dT;
+    }
     return MD_OK;
 }
 
@@ -4920,8 +5066,8 @@ static md_result md__prime(md_model *m)
 }
 
 /* md_step's stages, in order (each step of a call runs watch .. finish):
-     check      md__step_args, md__step_ready: arguments, rows, contact law,
-                overlaps, damping arrays, dT
+     check      md__step_args, md__step_ready: arguments, contact law, rows
+                (md__step_rows), dT, damping arrays, overlaps
      prime      md__prime: a(x0) after the model changed (else the uniform
                 stiffness test, md__uniform_k)
      position   md__position_pass: the first half of Verlet (after a call's
@@ -4943,9 +5089,21 @@ static md_result md__step_args(md_model *m, int64_t n)
     return MD_OK;
 }
 
+/* md_step's rows before its first step: built, and rebuilt if elements were
+   moved by hand past dSide / 2 (a failure here changes nothing; found in
+   the first step, the rebuild would come after its first half) */
+static md_result md__step_rows(md_model *m)
+{
+    if (!m->needRebuild && m->nBall && m->mNum > 0) {
+        const md_real d2 = md__drift2(m);
+        if (d2 < MD__WATCH_FLAG && 4 * d2 > (md_real)(m->dSide * m->dSide)) m->needRebuild = 1;
+    }
+    return md__ensure_rows(m);
+}
+
 static md_result md__overlap_hook(md_model *m);
-/* rows, the law's callback, the overlap check, damping (*damp: any active
-   damped), the dT check */
+/* the law's callback, rows, dT, damping (*damp: any active damped), the
+   overlap check */
 static md_result md__step_ready(md_model *m, int *damp)
 {
     md_result r;
@@ -4953,16 +5111,17 @@ static md_result md__step_ready(md_model *m, int *damp)
     if (m->contact_law == MD_LAW_USER && !m->contact_fn) /* first: it changes nothing */
         return md__fail(m, MD_ERR_STATE, "md_step: user contact law without its callback (a loaded checkpoint?): "
                         "call md_set_contact_law");
-    if ((r = md__ensure_rows(m)) != MD_OK)
+    if ((r = md__step_rows(m)) != MD_OK)
         return md__fail(m, r, "md_step: building nBall: %s%s", md_result_string(r),
                         r == MD_ERR_UNSTABLE ? " (an element is not finite)" : "");
-    if (m->overlapCheck && (r = md__overlap_hook(m)) != MD_OK) return r;
-    /* the dT check records a dT that passed: after the refusals above, and
-       before anything is allocated, so a refusal changes nothing else */
-    if (m->watchdog && (m->needPrime || m->dT != m->dtCheckedValue) && (r = md__check_dt(m)) != MD_OK) return r;
+    /* the pure checks, the memory, then the checks that leave a record (the
+       overlap check is made once; a dT that passed is remembered) */
+    if (m->watchdog && (m->needPrime || m->dT != m->dtCheckedValue) && (r = md__check_dt(m, 0)) != MD_OK) return r;
     for (*damp = 0, i = 0; i < m->mNum && !*damp; i++) *damp = m->mVis[i] != 0;
     if (*damp && !m->mVFX && (r = md__alloc_damping(m)) != MD_OK)
         return md__fail(m, r, "md_step: out of memory for the damping force arrays");
+    if (m->overlapCheck && (r = md__overlap_hook(m)) != MD_OK) return r;
+    if (m->watchdog && (m->needPrime || m->dT != m->dtCheckedValue)) (void)md__check_dt(m, 1);
     return MD_OK;
 }
 
@@ -4972,7 +5131,7 @@ static md_result md__step_watch(md_model *m, md_real step2)
 {
     md_result r;
     if (step2 >= MD__WATCH_FLAG && (r = md__watch(m)) != MD_OK) return r;
-    if (m->watchdog && m->step - m->dtChecked >= 1000 && (r = md__check_dt(m)) != MD_OK) return r;
+    if (m->watchdog && m->step - m->dtChecked >= 1000 && (r = md__check_dt(m, 1)) != MD_OK) return r;
     return MD_OK;
 }
 
@@ -5006,11 +5165,15 @@ static md_result md__step_rebuild(md_model *m, md_real step2, md__drift_bound *b
            row's slots, and may turn a row whose mirrors were left for
            md__mirror_sync into one that sums them */
         if (!m->reference_kernel) md__mirror_sync(m);
-        if ((r = md__rebuild(m)) != MD_OK)
-            return md__fail(m, r, "md_step: rebuilding nBall: %s%s", md_result_string(r),
-                            r == MD_ERR_UNSTABLE ? " (an element is not finite)" : "");
-        /* (on failure positions moved, forces not: the model is mid-step) */
         b->drift = 0;
+        if ((r = md__rebuild(m)) != MD_OK) {
+            /* out of memory: the rows as they were, for this step, the
+               call's last (md_step); else positions moved, forces not: the
+               model is mid-step */
+            if (r == MD_ERR_NOMEM) m->needRebuild = 1;
+            return md__fail(m, r, "md_step: rebuilding nBall: %s%s", md_result_string(r), r == MD_ERR_UNSTABLE ?
+                            " (an element is not finite)" : " (this step ran on the old rows; md_step rebuilds first)");
+        }
     }
     return MD_OK;
 }
@@ -5039,27 +5202,30 @@ MD_API md_result md_step(md_model *m, int64_t n)
     int64_t k;
     int damp = 0;
     md_real step2;
-    md_result r;
+    md_result r, lost = MD_OK; /* lost: the crack log could not grow (stepping goes on) */
     if (!m) return MD_ERR_ARG;
     if ((r = md__step_args(m, n)) != MD_OK || n == 0) return r;
     if ((r = md__step_ready(m, &damp)) != MD_OK) return r;
-    if (m->needPrime) {
-        if ((r = md__prime(m)) != MD_OK) return r;
-    } else
+    if (m->needPrime)
+        lost = md__prime(m); /* fails only for the crack log */
+    else
         m->uniformK = md__uniform_k(m); /* (md__prime sets it) the user may have written aKN, aKS, aMUp */
     step2 = md__position_pass(m, damp);
     for (k = 0; k < n && r == MD_OK; k++) {
-        const int advance = !m->reference_kernel && k + 1 < n;
+        int advance = !m->reference_kernel && k + 1 < n, events;
         md_real adv2 = 0;
-        int events;
-        if ((r = md__step_watch(m, step2)) != MD_OK || (r = md__step_rebuild(m, step2, &bound)) != MD_OK) break;
+        if ((r = md__step_watch(m, step2)) != MD_OK) break;
+        if ((r = md__step_rebuild(m, step2, &bound)) != MD_OK) {
+            if (r != MD_ERR_NOMEM) break;
+            advance = 0; /* no memory, the rows as they were: this step on them ends the call */
+        }
         events = md__force_pass(m, damp, advance, &adv2);
         if (events > 0 && md__log_cracks(m) != MD_OK)
-            r = md__fail(m, MD_ERR_NOMEM, "md_step: out of memory for the crack log (cracks lost)");
-        step2 = md__step_finish(m, damp, advance, k + 1 < n, adv2);
+            lost = md__fail(m, MD_ERR_NOMEM, "md_step: out of memory for the crack log (cracks lost)");
+        step2 = md__step_finish(m, damp, advance, k + 1 < n && r == MD_OK, adv2);
     }
     if (!m->reference_kernel) md__mirror_sync(m);
-    return r;
+    return r != MD_OK ? r : lost;
 }
 
 MD_API double md_element_period(const md_model *m, int i)
@@ -5163,8 +5329,8 @@ static md_result md__overlap_hook(md_model *m)
 {
     char msg[sizeof m->error];
     md_result r;
-    m->overlapCheck = 0; /* reported once: a second md_step balances as asked */
     r = md_check_overlaps(m, m->overlap_limit, NULL, NULL, NULL);
+    if (r == MD_OK || r == MD_ERR_STATE) m->overlapCheck = 0; /* reported once: a second md_step balances as asked */
     if (r != MD_ERR_STATE) return r;
     memcpy(msg, m->error, sizeof msg);
     return md__fail(m, MD_ERR_STATE, "md_step: %s (md_step again runs anyway)", msg);
@@ -5659,12 +5825,10 @@ MD_API md_result md_remove_group_force(md_model *m, const char *g1, const char *
     if (a->n) memcpy(c.a, a->ids, (size_t)a->n * sizeof(int));
     if (b->n) memcpy(c.b, b->ids, (size_t)b->n * sizeof(int));
     m->forceCuts[m->nForceCut++] = c;
-    if (m->nBall && (r = md__rebuild(m)) != MD_OK) {
-        m->nForceCut--;
-        md__free(c.a); md__free(c.b);
-        m->needRebuild = 1;
-        return md__fail(m, r, "md_remove_group_force: out of memory");
-    }
+    /* the cut pairs leave the rows at a rebuild: now, or, if memory is
+       short, at the next call that needs rows (their bonds are cut) */
+    m->needRebuild = 1;
+    if (m->nBall) (void)md__rebuild(m);
     return MD_OK;
 }
 
@@ -6199,23 +6363,41 @@ static md_result md__box_add(md_model *m, int mat, int dims, md__pts *sample, md
     return r;
 }
 
+/* md_box_build's undo: the model was empty (no elements, no groups), so
+   forgetting what the build added restores it (the arrays keep their
+   capacity); k holds dSide, needRebuild, needPrime, overlapCheck before */
+static void md__box_undo(md_model *m, double dSide, const int k[3])
+{
+    int g;
+    for (g = 0; g < m->nGroup; g++) md__free(m->groups[g].ids);
+    m->nGroup = 0;
+    m->aNum = 1;
+    m->mNum = 0;
+    md__update_virtual(m);
+    m->dSide = dSide;
+    m->needRebuild = k[0]; m->needPrime = k[1]; m->overlapCheck = k[2];
+}
+
 MD_API md_result md_box_build(md_model *m, const md_box_desc *desc, md_box *box)
 {
     md_box_desc d;
     md__pts sample, plat, wall;
-    int dims, k;
-    double top = 0;
+    int dims, k, keep[3];
+    double top = 0, dSide0;
     md_result r;
     if (!m || !desc || !box) return md__fail(m, MD_ERR_ARG, "md_box_build: NULL argument");
     d = *desc;
     dims = d.L > 0 ? 3 : 2;
     if ((r = md__box_check(m, &d, dims)) != MD_OK) return r;
+    dSide0 = m->dSide; keep[0] = m->needRebuild; keep[1] = m->needPrime; keep[2] = m->overlapCheck;
     memset(&sample, 0, sizeof sample); memset(&plat, 0, sizeof plat); memset(&wall, 0, sizeof wall);
     r = md__box_points(&d, dims, &sample, &plat, &wall, &top) ? md__box_add(m, d.mat, dims, &sample, &plat, &wall)
                                                                : MD_ERR_NOMEM;
     md__pts_free(&sample); md__pts_free(&plat); md__pts_free(&wall);
-    if (r != MD_OK) /* only memory can fail here: the model holds part of a box */
-        return md__fail(m, r, "md_box_build: out of memory while building (free the model)");
+    if (r != MD_OK) { /* only memory can fail here */
+        md__box_undo(m, dSide0, keep);
+        return md__fail(m, r, "md_box_build: out of memory (the model is empty again)");
+    }
     memset(box, 0, sizeof *box);
     box->desc = d;
     box->dims = dims;
@@ -6655,13 +6837,21 @@ MD_API md_result md_set_clump(md_model *m, int n, const int *ids)
 {
     unsigned char *in = NULL;
     md_result r;
-    int i, s, W;
+    int i, s, W, had_bonds;
     if (!m) return MD_ERR_ARG;
     if (ids && (r = md__check_set(m, n, ids, "md_set_clump")) != MD_OK) return r;
-    if ((r = md__ensure_rows(m)) != MD_OK || (r = md__ensure_bonds(m)) != MD_OK ||
-        (r = md__ensure_clump(m)) != MD_OK)
-        return md__fail(m, r, "md_set_clump: out of memory");
     if (ids && !(in = md__mask(m, n, ids))) return md__fail(m, MD_ERR_NOMEM, "md_set_clump: out of memory");
+    had_bonds = m->bFilter != NULL;
+    if ((r = md__ensure_rows(m)) != MD_OK || (r = md__ensure_bonds(m)) != MD_OK ||
+        (r = md__ensure_clump(m)) != MD_OK) {
+        if (!had_bonds && m->bFilter) { /* the bond arrays came with this call: they go with it */
+            md__free(m->bFilter); md__free(m->nBreak); md__free(m->nBondRate);
+            m->bFilter = m->nBreak = NULL;
+            m->nBondRate = NULL;
+        }
+        md__free(in);
+        return md__fail(m, r, "md_set_clump: %s", md_result_string(r));
+    }
     W = m->nCol;
     for (i = 0; i < m->mNum; i++)
         for (s = 0; s < W; s++) {
@@ -8477,6 +8667,7 @@ typedef struct md__ckl {
     md__ckr r;
     md_model t;
     int have_modl, have_mats, have_crks, have_grps;
+    int nomem; /* the refusal was memory, not the file: MD_ERR_NOMEM */
     char why[240];
     /* where things are in the file, for the validation's messages: each
        array's payload by table ('a', 'm', 's') and field, MODL's and MATS's */
@@ -8492,6 +8683,13 @@ static int md__ck_bad(md__ckl *L, const char *fmt, ...)
     vsnprintf(L->why, sizeof L->why, fmt, ap);
     va_end(ap);
     return 0;
+}
+
+/* an allocation of the loader failed: 0, and the load returns MD_ERR_NOMEM */
+static int md__ck_nomem(md__ckl *L, const char *what)
+{
+    if (!L->why[0]) L->nomem = 1;
+    return md__ck_bad(L, "out of memory%s%s", what[0] ? " for " : "", what);
 }
 
 static uint64_t md__table_bytes(md__field *f, int n)
@@ -8577,7 +8775,7 @@ static int md__ck_mats(md__ckl *L, const unsigned char *p, uint64_t len)
     if (per < MD__CK_MAT_DBLS || per > 1000 || n > 0x7fffffff || len != 8 + n * (32 + 8 * per))
         return md__ck_bad(L, "MATS chunk: bad count or length");
     L->t.Mats = (md_material *)md__calloc((size_t)(n ? n : 1), sizeof(md_material));
-    if (!L->t.Mats) return md__ck_bad(L, "out of memory");
+    if (!L->t.Mats) return md__ck_nomem(L, "");
     for (k = 0; k < n; k++) {
         md_material *t = &L->t.Mats[k];
         const unsigned char *e = p + 8 + k * (32 + 8 * per);
@@ -8600,7 +8798,7 @@ static int md__ck_crks(md__ckl *L, const unsigned char *p, uint64_t len)
     n = md__unle(p, 8);
     if (n > (len - 8) / MD__CK_CRACK_BYTES || len != 8 + n * MD__CK_CRACK_BYTES) return md__ck_bad(L, "CRKS chunk: bad count");
     L->t.cracks = (md_crack *)md__calloc((size_t)(n ? n : 1), sizeof(md_crack));
-    if (!L->t.cracks) return md__ck_bad(L, "out of memory");
+    if (!L->t.cracks) return md__ck_nomem(L, "");
     for (k = 0; k < n; k++) {
         const unsigned char *e = p + 8 + k * MD__CK_CRACK_BYTES;
         md_crack *c = &L->t.cracks[k];
@@ -8627,7 +8825,7 @@ static int md__ck_ids(md__ckl *L, const unsigned char *p, uint64_t len, uint64_t
     if (n > (len - *pos) / 4 || n > 0x7fffffff) return md__ck_bad(L, "GRPS chunk: %s %d claims %llu ids, %llu bytes are left", what,
                                                 which, (unsigned long long)n, (unsigned long long)(len - *pos));
     ids = (int *)md__alloc((size_t)n, sizeof(int));
-    if (!ids) return md__ck_bad(L, "out of memory");
+    if (!ids) return md__ck_nomem(L, "");
     for (k = 0; k < n; k++) {
         uint64_t id = md__unle(p + *pos + 4 * k, 4);
         if (id + 2 > (uint64_t)L->t.aNum || (k > 0 && (int)id <= ids[k - 1])) {
@@ -8662,7 +8860,7 @@ static int md__ck_grps(md__ckl *L, const unsigned char *p, uint64_t len)
     if (n > (len - 8) / 44 || n > 0x7fffffff) return md__ck_bad(L, "GRPS chunk: %llu groups cannot fit in %llu bytes",
                                               (unsigned long long)n, (unsigned long long)len);
     t->groups = (md_group *)md__calloc((size_t)(n ? n : 1), sizeof(md_group));
-    if (!t->groups) return md__ck_bad(L, "out of memory");
+    if (!t->groups) return md__ck_nomem(L, "");
     t->capGroup = (int)n;
     for (k = 0; k < n; k++) {
         md_group *g = &t->groups[k];
@@ -8688,7 +8886,7 @@ static int md__ck_grps(md__ckl *L, const unsigned char *p, uint64_t len)
     /* names are the keys of md_get_group: one per name */
     if (n > 1) {
         sorted = (const md_group **)md__alloc((size_t)n, sizeof *sorted);
-        if (!sorted) return md__ck_bad(L, "out of memory");
+        if (!sorted) return md__ck_nomem(L, "");
         for (k = 0; k < n; k++) sorted[k] = &t->groups[k];
         qsort(sorted, (size_t)n, sizeof *sorted, md__ck_cmp_group_name);
         for (k = 1; k < n && strcmp(sorted[k - 1]->name, sorted[k]->name) != 0; k++) {}
@@ -8706,7 +8904,7 @@ static int md__ck_grps(md__ckl *L, const unsigned char *p, uint64_t len)
     if (n > MD__CK_MAX_CUTS || n > (len - pos) / 8)
         return md__ck_bad(L, "GRPS chunk: %llu force cuts (at most %d, 8 bytes each)", (unsigned long long)n, MD__CK_MAX_CUTS);
     t->forceCuts = (md_force_cut *)md__calloc((size_t)(n ? n : 1), sizeof(md_force_cut));
-    if (!t->forceCuts) return md__ck_bad(L, "out of memory");
+    if (!t->forceCuts) return md__ck_nomem(L, "");
     for (k = 0; k < n; k++) {
         md_force_cut *c = &t->forceCuts[k];
         uint64_t na, nb;
@@ -8762,7 +8960,7 @@ static int md__ck_array(md__ckl *L, uint64_t len)
     /* len was checked against the bytes left, so count * size is real; the
        capacity adds at most 16 rows */
     p = md__calloc((size_t)cap, (size_t)size);
-    if (!p) return md__ck_bad(L, "out of memory for array '%s'", name);
+    if (!p) return md__ck_nomem(L, name);
     md__fset(f[hit], p);
     L->at[table == 'a' ? 0 : table == 'm' ? 1 : 2][hit] = L->r.pos;
     if (!md__ckr_read(&L->r, p, count * size)) return md__ck_bad(L, "array '%s' cut short", name);
@@ -9020,7 +9218,7 @@ static int md__ck_parse(md__ckl *L)
             if (*seen) return md__ck_bad(L, "chunk '%s' appears twice", tag);
             if (tag[1] != 'O' && !L->have_modl) return md__ck_bad(L, "chunk '%s' before MODL", tag);
             p = (unsigned char *)md__alloc((size_t)len, 1); /* len <= bytes left */
-            if (!p) return md__ck_bad(L, "out of memory");
+            if (!p) return md__ck_nomem(L, "");
             if (tag[1] == 'O') L->at_modl = L->r.pos;
             if (tag[1] == 'A') L->at_mats = L->r.pos;
             ok = md__ckr_read(&L->r, p, len);
@@ -9052,7 +9250,7 @@ static md_result md__ck_load(md_model *m, md__ckl *L, const char *fn)
     L->t.log = NULL; /* messages go to m, once, below */
     ok = md__ck_parse(L);
     if (!ok) {
-        md_result r = L->r.io_error ? MD_ERR_IO : MD_ERR_FORMAT;
+        md_result r = L->r.io_error ? MD_ERR_IO : L->nomem ? MD_ERR_NOMEM : MD_ERR_FORMAT;
         md_model_free(&L->t);
         return md__fail(m, r, "%s: %s (at byte %llu)", fn, L->why[0] ? L->why : "unreadable",
                         (unsigned long long)(L->bad_at ? L->bad_at : L->r.pos));
