@@ -131,6 +131,11 @@
      - heats and move work of a pair are booked to its lower id (the active
        of a pair with a wall), so per-element accounts do not depend on the
        thread count; totals are what they would be split half and half.
+     - materials (section 3): md_material_init is MatDEM's macro -> micro map
+       of a bonded lattice (its element modulus is not E, its mass is the
+       close-packing one, nu x rate <= 0.2); md_material_init_elastic takes
+       E, nu (to 0.5), rho as a contact law wants them (element modulus E /
+       (1 - nu^2)) with the mass rule a choice (sphere or MatDEM's).
      - element scaling with radius R (reference R0 = d/2 of the material):
        aKN, aKS ~ R; aFS0 ~ R^2; aBF and mass ~ R^3; mVis ~ R^2 (MODEL.md 7).
      - a bonded pair is never dropped by a neighbour rebuild; when it has left
@@ -283,8 +288,22 @@ typedef struct md_material {
     double fb;       /* element breaking force aBF = kn * xb, N */
     double fs0;      /* initial shear strength aFS0, N */
     double mup;      /* inter-element friction coefficient aMUp */
-    double mass;     /* element mass, kg (close packing, rho d^3 / sqrt 2) */
+    double mass;     /* element mass, kg (mass_rule: rho d^3 / sqrt 2 or rho pi d^3 / 6) */
+    int kind;        /* MD_MATERIAL_LATTICE (md_material_init) or _ELASTIC (md_material_init_elastic) */
+    int mass_rule;   /* MD_MASS_MATDEM (default) or MD_MASS_SPHERE */
 } md_material;
+
+/* md_material.kind: which map gives the micro values.
+   LATTICE: MatDEM's macro -> micro map of a bonded close-packed lattice
+     (E, nu, Tu, Cu, mui, rho, with the rates; it bounds nu x rate <= 0.2).
+   ELASTIC: elastic constants for contact laws (Hertz, unbonded grains):
+     element modulus E / (1 - nu^2), the one the Hertz law reads, so a pair
+     has E* = 1 / ((1 - nu1^2)/E1 + (1 - nu2^2)/E2); nu up to 0.5. */
+enum { MD_MATERIAL_LATTICE = 0, MD_MATERIAL_ELASTIC = 1 };
+/* md_material.mass_rule: element mass of diameter d. MATDEM: rho d^3 /
+   sqrt 2, the close-packing share of volume (MatDEM's, 1.35 x a sphere's;
+   the bonded lattice's stiffness map assumes it); SPHERE: rho pi d^3 / 6. */
+enum { MD_MASS_MATDEM = 0, MD_MASS_SPHERE = 1 };
 
 /* pair-level micro values (MODEL.md 7 names) */
 typedef struct md_micro {
@@ -292,13 +311,33 @@ typedef struct md_micro {
 } md_micro;
 
 /* Fill *mat from macro properties with the default rates and compute the micro
-   values. Refuses (MD_ERR_MATERIAL, message) non-positive E, Tu, Cu, rho, d,
-   nu*rate > 0.2 (Ks < 0) and mui*rate < 0.354 (mup < 0). */
+   values (kind MD_MATERIAL_LATTICE, MatDEM's bonded-lattice map, MatDEM's
+   mass). Refuses (MD_ERR_MATERIAL) non-positive E, Tu, Cu, rho, d,
+   nu*rate > 0.2 (Ks < 0: the lattice map's own limit) and mui*rate <
+   0.354 (mup < 0). On a refusal *mat holds the inputs and no micro values:
+   md_material_check (or md_add_material, in the model's message) says why. */
 MD_API md_result md_material_init(md_material *mat, const char *name, double E,
                                   double nu, double Tu, double Cu, double mui,
                                   double rho, double d);
-/* recompute the micro values of *mat after changing its macro fields or rates */
+/* A material for contact laws from elastic constants (kind
+   MD_MATERIAL_ELASTIC): Young's modulus E (Pa), Poisson ratio nu in
+   (-1, 0.5], density rho, element diameter d, friction coefficient mu
+   (aMUp), mass_rule MD_MASS_SPHERE or MD_MASS_MATDEM. Element values for
+   diameter d (scaled with radius like any material): kn = pi (d/2) E /
+   (1 - nu^2), so md_hertz_force sees E/(1 - nu^2) and R; ks = kn 2(1 - nu)
+   / (2 - nu) (Mindlin's ratio of tangential to normal stiffness); no bond
+   strength (xb = fb = fs0 = 0: bonds of it break at once; bonded rock
+   takes md_material_init). Under the linear law kn is the element spring.
+   Refusals as md_material_init. */
+MD_API md_result md_material_init_elastic(md_material *mat, const char *name, double E, double nu,
+                                          double rho, double d, double mu, int mass_rule);
+/* recompute the micro values of *mat (either kind) after changing its macro
+   fields, rates or mass rule */
 MD_API md_result md_material_compute(md_material *mat);
+/* MD_OK if *mat's macro fields make a material of its kind, else
+   MD_ERR_MATERIAL and, in why, which value and which limit (the lattice
+   map's or elasticity's) refuse it */
+MD_API md_result md_material_check(const md_material *mat, char *why, size_t why_size);
 /* the forward map on rated values, without a material: macro[6] = E nu Tu Cu
    mui rho (already multiplied by their rates), d the diameter */
 MD_API md_result md_macro_to_micro(const double macro[6], double d, md_micro *out,
@@ -1509,9 +1548,9 @@ MD_API md_result md_macro_to_micro(const double macro[6], double d, md_micro *ou
     else if (!(d > 0)) bad = "element diameter d must be > 0";
     else if (!(nu >= 0)) bad = "Poisson ratio must be >= 0";
     else if (nu > 0.2)
-        bad = "Poisson ratio (times its rate) > 0.2 gives Ks = Kn(1-5nu)/(1+nu) < 0; "
-              "a packing reaches larger nu through its structure, so the rate (0.8) "
-              "lowers the input";
+        bad = "Poisson ratio x rate > 0.2: the bonded-lattice map's limit (Ks = Kn(1-5nu)/(1+nu) < 0; "
+              "nu <= 0.25 at rate 0.8), not Hertz's or unbonded grains': for those use "
+              "md_material_init_elastic (nu <= 0.5)";
     else if (!(mui >= 0.25 * s2))
         bad = "internal friction mui (times its rate) < 0.354 gives a negative "
               "inter-element friction mup";
@@ -1547,21 +1586,78 @@ MD_API void md_micro_to_macro(const md_micro *p, double d, double macro[6])
     macro[5] = p->Mp * s2 / (d * d * d);
 }
 
+/* the element mass of diameter d by the material's rule */
+static double md__material_mass(const md_material *mat, double rho, double d)
+{
+    return mat->mass_rule == MD_MASS_SPHERE ? rho * MD__PI * d * d * d / 6.0 : rho * d * d * d / sqrt(2.0);
+}
+
+/* an elastic (contact-law) material: the checks, in why */
+static md_result md__elastic_check(const md_material *mat, char *why, size_t why_size)
+{
+    const char *bad = NULL;
+    char buf[240];
+    if (!(mat->E > 0) || !isfinite(mat->E)) bad = "Young's modulus E must be > 0 and finite";
+    else if (!(mat->rho > 0) || !isfinite(mat->rho)) bad = "density rho must be > 0 and finite";
+    else if (!(mat->d > 0) || !isfinite(mat->d)) bad = "element diameter d must be > 0 and finite";
+    else if (!(mat->nu > -1 && mat->nu <= 0.5)) {
+        snprintf(buf, sizeof buf, "Poisson ratio nu = %g outside (-1, 0.5]: isotropic elasticity's limit "
+                 "(bulk and shear moduli > 0; the lattice map's 0.25 is not for contact-law materials)", mat->nu);
+        bad = buf;
+    } else if (!(mat->mup >= 0) || !isfinite(mat->mup)) bad = "friction coefficient mu must be >= 0 and finite";
+    else if (mat->mass_rule != MD_MASS_MATDEM && mat->mass_rule != MD_MASS_SPHERE)
+        bad = "mass rule must be MD_MASS_SPHERE or MD_MASS_MATDEM";
+    if (!bad) return MD_OK;
+    if (why && why_size) snprintf(why, why_size, "%s", bad);
+    return MD_ERR_MATERIAL;
+}
+
+MD_API md_result md_material_check(const md_material *mat, char *why, size_t why_size)
+{
+    double macro[6];
+    md_micro p;
+    int k;
+    if (!mat) {
+        if (why && why_size) snprintf(why, why_size, "NULL material");
+        return MD_ERR_ARG;
+    }
+    if (mat->kind == MD_MATERIAL_ELASTIC) return md__elastic_check(mat, why, why_size);
+    if (mat->kind != MD_MATERIAL_LATTICE || (mat->mass_rule != MD_MASS_MATDEM && mat->mass_rule != MD_MASS_SPHERE)) {
+        if (why && why_size) snprintf(why, why_size, "unknown material kind %d or mass rule %d", mat->kind, mat->mass_rule);
+        return MD_ERR_MATERIAL;
+    }
+    macro[0] = mat->E; macro[1] = mat->nu; macro[2] = mat->Tu;
+    macro[3] = mat->Cu; macro[4] = mat->mui; macro[5] = mat->rho;
+    for (k = 0; k < 6; k++) {
+        if (!(mat->rate[k] > 0)) {
+            if (why && why_size) snprintf(why, why_size, "a rate is not > 0");
+            return MD_ERR_MATERIAL;
+        }
+        macro[k] *= mat->rate[k];
+    }
+    return md_macro_to_micro(macro, mat->d, &p, why, why_size);
+}
+
 MD_API md_result md_material_compute(md_material *mat)
 {
     double macro[6];
     md_micro p;
     md_result r;
-    char why[200];
     int k;
     if (!mat) return MD_ERR_ARG;
+    if ((r = md_material_check(mat, NULL, 0)) != MD_OK) return r;
+    if (mat->kind == MD_MATERIAL_ELASTIC) {
+        const double nu = mat->nu;
+        mat->kn = MD__PI * 0.5 * mat->d * mat->E / (1.0 - nu * nu);
+        mat->ks = mat->kn * 2.0 * (1.0 - nu) / (2.0 - nu);
+        mat->xb = mat->fb = mat->fs0 = 0;
+        mat->mass = md__material_mass(mat, mat->rho, mat->d);
+        return MD_OK;
+    }
     macro[0] = mat->E; macro[1] = mat->nu; macro[2] = mat->Tu;
     macro[3] = mat->Cu; macro[4] = mat->mui; macro[5] = mat->rho;
-    for (k = 0; k < 6; k++) {
-        if (!(mat->rate[k] > 0)) return MD_ERR_MATERIAL;
-        macro[k] *= mat->rate[k];
-    }
-    r = md_macro_to_micro(macro, mat->d, &p, why, sizeof why);
+    for (k = 0; k < 6; k++) macro[k] *= mat->rate[k];
+    r = md_macro_to_micro(macro, mat->d, &p, NULL, 0);
     if (r != MD_OK) return r;
     /* element values: two element springs in series make the pair */
     mat->kn = 2.0 * p.Kn;
@@ -1570,7 +1666,7 @@ MD_API md_result md_material_compute(md_material *mat)
     mat->fb = mat->kn * mat->xb;
     mat->fs0 = p.Fs0;
     mat->mup = p.mup;
-    mat->mass = p.Mp;
+    mat->mass = mat->mass_rule == MD_MASS_SPHERE ? md__material_mass(mat, macro[5], mat->d) : p.Mp;
     return MD_OK;
 }
 
@@ -1587,7 +1683,25 @@ MD_API md_result md_material_init(md_material *mat, const char *name, double E,
     t.E = E; t.nu = nu; t.Tu = Tu; t.Cu = Cu; t.mui = mui; t.rho = rho; t.d = d;
     memcpy(t.rate, rates, sizeof rates);
     r = md_material_compute(&t);
-    if (r == MD_OK) *mat = t;
+    *mat = t; /* refused: the inputs, for md_material_check to explain */
+    return r;
+}
+
+MD_API md_result md_material_init_elastic(md_material *mat, const char *name, double E, double nu,
+                                          double rho, double d, double mu, int mass_rule)
+{
+    md_material t;
+    md_result r;
+    int k;
+    if (!mat) return MD_ERR_ARG;
+    memset(&t, 0, sizeof t);
+    snprintf(t.name, sizeof t.name, "%s", name ? name : "");
+    t.kind = MD_MATERIAL_ELASTIC;
+    t.mass_rule = mass_rule;
+    t.E = E; t.nu = nu; t.rho = rho; t.d = d; t.mup = mu;
+    for (k = 0; k < 6; k++) t.rate[k] = 1;
+    r = md_material_compute(&t);
+    *mat = t;
     return r;
 }
 
@@ -1930,11 +2044,8 @@ MD_API md_result md_add_material(md_model *m, const md_material *mat, int *id)
     t = *mat;
     r = md_material_compute(&t);
     if (r != MD_OK) {
-        double macro[6] = {t.E * t.rate[0], t.nu * t.rate[1], t.Tu * t.rate[2],
-                           t.Cu * t.rate[3], t.mui * t.rate[4], t.rho * t.rate[5]};
-        md_micro p2;
-        char why[200] = "a rate is not > 0";
-        md_macro_to_micro(macro, t.d, &p2, why, sizeof why);
+        char why[400] = "";
+        md_material_check(&t, why, sizeof why);
         return md__fail(m, r, "md_add_material '%s': %s", t.name, why);
     }
     p = (md_material *)md__realloc(m->Mats, (size_t)(m->nMat + 1) * sizeof *p);
@@ -7450,7 +7561,7 @@ MD_API md_result md_history_write_csv(const md_history *h, const char *path)
    takes the entries it knows and gives missing ones their md_model_init
    defaults, so neither the format version nor old files change */
 enum { MD__CK_MODL_INTS_V1 = 11, MD__CK_MODL_DBLS_V1 = 7, MD__CK_MODL_INTS = 17, MD__CK_MODL_DBLS = 15,
-       MD__CK_MAT_DBLS = 20, MD__CK_CRACK_BYTES = 44, MD__CK_MAX_CUTS = 32 };
+       MD__CK_MAT_DBLS_V1 = 20, MD__CK_MAT_DBLS = 22, MD__CK_CRACK_BYTES = 44, MD__CK_MAX_CUTS = 32 };
 
 static void md__le(unsigned char *p, uint64_t v, int n)
 {
@@ -7593,7 +7704,8 @@ MD_API md_result md_checkpoint_write(md_model *m, md_write_fn write, void *user)
         const md_material *t = &m->Mats[k];
         const double v[MD__CK_MAT_DBLS] = {t->E, t->nu, t->Tu, t->Cu, t->mui, t->rho, t->d,
             t->rate[0], t->rate[1], t->rate[2], t->rate[3], t->rate[4], t->rate[5],
-            t->kn, t->ks, t->xb, t->fb, t->fs0, t->mup, t->mass};
+            t->kn, t->ks, t->xb, t->fb, t->fs0, t->mup, t->mass,
+            (double)t->kind, (double)t->mass_rule}; /* appended: section 3's kind and mass rule */
         int q;
         md__buf_put(&b, t->name, 32);
         for (q = 0; q < MD__CK_MAT_DBLS; q++) md__buf_le(&b, md__dbits(v[q]), 8);
@@ -7808,15 +7920,19 @@ static int md__ck_mats(md__ckl *L, const unsigned char *p, uint64_t len)
     uint64_t n, per, k, q;
     if (len < 8) return md__ck_bad(L, "MATS chunk too short");
     n = md__unle(p, 4); per = md__unle(p + 4, 4);
-    if (per < MD__CK_MAT_DBLS || per > 1000 || n > 0x7fffffff || len != 8 + n * (32 + 8 * per))
+    if (per < MD__CK_MAT_DBLS_V1 || per > 1000 || n > 0x7fffffff || len != 8 + n * (32 + 8 * per))
         return md__ck_bad(L, "MATS chunk: bad count or length");
     L->t.Mats = (md_material *)md__calloc((size_t)(n ? n : 1), sizeof(md_material));
     if (!L->t.Mats) return md__ck_bad(L, "out of memory");
     for (k = 0; k < n; k++) {
         md_material *t = &L->t.Mats[k];
         const unsigned char *e = p + 8 + k * (32 + 8 * per);
-        double v[MD__CK_MAT_DBLS];
-        for (q = 0; q < MD__CK_MAT_DBLS; q++) v[q] = md__bitsd(md__unle(e + 32 + 8 * q, 8));
+        double v[MD__CK_MAT_DBLS] = {0}; /* an older file's materials: kind 0 (lattice), MatDEM's mass */
+        for (q = 0; q < MD__CK_MAT_DBLS && q < per; q++) v[q] = md__bitsd(md__unle(e + 32 + 8 * q, 8));
+        if (!(v[20] == MD_MATERIAL_LATTICE || v[20] == MD_MATERIAL_ELASTIC) ||
+            !(v[21] == MD_MASS_MATDEM || v[21] == MD_MASS_SPHERE))
+            return md__ck_bad(L, "MATS chunk: material %llu has an unknown kind or mass rule", (unsigned long long)k);
+        t->kind = (int)v[20]; t->mass_rule = (int)v[21];
         memcpy(t->name, e, 32);
         t->name[31] = 0; /* a hostile name cannot run past its bytes */
         t->E = v[0]; t->nu = v[1]; t->Tu = v[2]; t->Cu = v[3]; t->mui = v[4]; t->rho = v[5]; t->d = v[6];
