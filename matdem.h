@@ -117,7 +117,10 @@
        symmetric in i and j, so rows i and j stay exact opposites; it loses
        |Fs| only to second order in the rotation.
      - standard dT = min element period / 50, rounded down to one significant
-       digit (3.7e-5 -> 3e-5).
+       digit (3.7e-5 -> 3e-5). The period is the contact law's (section 10):
+       MatDEM's 2 pi sqrt(2m / sqrt(kn^2 + ks^2)) for the linear law; for
+       Hertz, from the Hertz contact time at m->impact_speed or the fastest
+       approach present; for a user law, from the stiffness it reports.
      - friction heat = work put into the shear spring minus its change of
        elastic energy, so the budget closes with sliding.
      - heat of a breaking bond = the energy it held at the start of the step,
@@ -159,7 +162,7 @@
        first contact are right from the first step.
      - the watchdog (m->watchdog, on by default; section 10): md_step refuses a
        dT above T_min / 12.5 (4 x the unrounded standard step, MatDEM's own
-       limit), and stops with MD_ERR_UNSTABLE naming the element when one is
+       limit; T of the contact law, checked again every 1000 steps), and stops with MD_ERR_UNSTABLE naming the element when one is
        no longer finite, moves more than dSide / 2 in one step (contacts could
        be missed), or leaves the domain set by md_set_domain.
      - big overlaps: the first md_step after md_add_elements checks non-clump
@@ -459,6 +462,9 @@ typedef struct md_model {
     int contact_law;            /* MD_LAW_LINEAR (default), _HERTZ, _USER */
     md_contact_fn contact_fn;   /* the user law (MD_LAW_USER) */
     void *contact_user;
+    md_contact_fn contact_stiffness; /* the user law's stiffness, for dT (md_set_contact_stiffness) */
+    double impact_speed;        /* m/s (rw): the fastest approach expected, for the
+                                   Hertz time step (0: the largest present) */
     double overlap_limit;       /* overlap / smaller radius flagged (0.25) */
     int overlapCheck;           /* internal: elements added since the check */
     /* time */
@@ -633,8 +639,18 @@ struct md_contact_slots {
     const int *bonded;        /* 1: bonded (tension allowed) */
 };
 
-/* law MD_LAW_*; fn and user only for MD_LAW_USER (else NULL) */
+/* law MD_LAW_*; fn and user only for MD_LAW_USER (else NULL). Clears the
+   stiffness callback below. */
 MD_API md_result md_set_contact_law(md_model *m, int law, md_contact_fn fn, void *user);
+/* Optional for MD_LAW_USER: the law's stiffness, so that md_standard_dt
+   and the watchdog use the law's period instead of the linear one. The
+   callback has the law's signature (and gets its user pointer); it is
+   called with the self pairs of the actives (Ri = Rj = R, kni = knj = aKN,
+   Kn = aKN / 2, Xn = 0, not bonded) and writes K[k] > 0: the largest
+   normal stiffness |dFn/dXn| (N/m) the law reaches for such a pair in the
+   run (e.g. at the largest overlap expected). For the linear law that is
+   Kn. NULL (the default): the linear period. Set it after the law. */
+MD_API md_result md_set_contact_stiffness(md_model *m, md_contact_fn stiffness);
 
 /* the Hertz normal force of one pair in compression (Xn < 0), N */
 MD_API md_real md_hertz_force(md_real Xn, md_real Ri, md_real Rj, md_real kni, md_real knj);
@@ -645,7 +661,26 @@ MD_API void md_power_law_fn(void *user, const md_contact_slots *in, md_real *Fn)
 /* ==========================================================================
    10. Stepping
    ========================================================================== */
-/* one element's period 2 pi sqrt(2m / sqrt(kn^2 + ks^2)) */
+/* One element's period 2 pi sqrt(2m / sqrt(kN^2 + kS^2)), with the element
+   stiffness of the contact law:
+     linear  kN = aKN, kS = aKS (MatDEM's element period).
+     Hertz   kN from the Hertz contact of the element with a fixed copy of
+             itself (m* = m, R* = R/2, E* = E_i/2, E_i = aKN/(pi R)) at the
+             speed v: duration t_c = 2.94328 d/v, d = (15 m v^2 / (16 E*
+             sqrt R*))^(2/5) (Hertz; Johnson 1985, 11.4), and kN = 2 m
+             (pi / t_c)^2, the linear element whose contact lasts as long
+             (so the standard step is t_c / 25 of that contact). kN >= aKN
+             for an element with bonds (they pull linearly). kS = aKS where
+             the shear spring can hold a force (m->shear, and friction > 0
+             or a bond), else 0. v is the larger of m->impact_speed and the
+             fastest approach present: over the pairs in the rows, the
+             normal approach speed, for a pressed pair the impact speed that
+             reaches its present overlap (its stored energy counted; before
+             the rows are built, twice the fastest element). With no speed
+             at all the linear period.
+     user    kN = 2 K, K the stiffness the law reports (md_set_contact_stiffness),
+             kS as for Hertz; without a stiffness callback the linear period.
+   For Hertz each call finds v; md_standard_dt and the watchdog find it once. */
 MD_API double md_element_period(const md_model *m, int i);
 /* standard dT (min period / 50, rounded down to one significant digit) */
 MD_API double md_standard_dt(const md_model *m);
@@ -3497,7 +3532,19 @@ MD_API md_result md_set_contact_law(md_model *m, int law, md_contact_fn fn, void
     m->contact_law = law;
     m->contact_fn = fn;
     m->contact_user = user;
+    m->contact_stiffness = NULL;
     m->needPrime = 1; /* accelerations of the new law */
+    return MD_OK;
+}
+
+MD_API md_result md_set_contact_stiffness(md_model *m, md_contact_fn stiffness)
+{
+    if (!m) return MD_ERR_ARG;
+    if (stiffness && m->contact_law != MD_LAW_USER)
+        return md__fail(m, MD_ERR_STATE, "md_set_contact_stiffness: a stiffness callback is for a user law "
+                        "(md_set_contact_law with MD_LAW_USER first)");
+    m->contact_stiffness = stiffness;
+    m->dtCheckedValue = 0; /* the watchdog checks dT again at the next step */
     return MD_OK;
 }
 
@@ -4294,24 +4341,37 @@ static md_result md__watch(md_model *m)
     return MD_OK;
 }
 
+static double md__law_speed(const md_model *m);
+static double md__law_period(const md_model *m, int i, double v);
+
 /* dT against the stiffest element: beyond 4 x the standard step (1/12.5 of
-   the shortest element period) velocity Verlet becomes unstable in a dense
-   packing (MatDEM's own advice is "at most 4 x"). */
+   the shortest element period, the period of the contact law) velocity
+   Verlet becomes unstable in a dense packing (MatDEM's own advice is "at
+   most 4 x"). */
 static md_result md__check_dt(md_model *m)
 {
     int i, worst = -1;
-    double tmin = 0;
+    double tmin = 0, v = 0;
+    if (!(m->impact_speed >= 0) || !isfinite(m->impact_speed))
+        return md__fail(m, MD_ERR_STATE, "md_step: impact_speed = %g m/s must be >= 0 and finite", m->impact_speed);
+    if (m->contact_law == MD_LAW_HERTZ) v = md__law_speed(m);
     for (i = 0; i < m->mNum; i++) {
-        double t = md_element_period(m, i);
+        double t = md__law_period(m, i, v);
         if (t > 0 && (worst < 0 || t < tmin)) { tmin = t; worst = i; }
     }
     m->dtChecked = m->step;
     m->dtCheckedValue = m->dT;
-    if (worst >= 0 && m->dT > tmin / 12.5 * (1 + 1e-12))
+    if (worst >= 0 && m->dT > tmin / 12.5 * (1 + 1e-12)) {
+        char law[96] = "";
+        if (m->contact_law == MD_LAW_HERTZ && v > 0)
+            snprintf(law, sizeof law, ", Hertz contact at %g m/s (m->impact_speed or the fastest approach)", v);
+        else if (m->contact_law == MD_LAW_USER && m->contact_stiffness)
+            snprintf(law, sizeof law, ", the user law's stiffness");
         return md__fail(m, MD_ERR_UNSTABLE, "md_step: dT = %g s is above the stable limit %g s (4 x the standard "
-                        "step, 1/12.5 of the period %g s of element %d, kn = %g N/m, m = %g kg): lower dT "
+                        "step, 1/12.5 of the period %g s of element %d, kn = %g N/m, m = %g kg%s): lower dT "
                         "(md_set_standard_dt), or set m->watchdog = 0 to run anyway",
-                        m->dT, tmin / 12.5, tmin, worst, (double)m->aKN[worst], (double)m->mM[worst]);
+                        m->dT, tmin / 12.5, tmin, worst, (double)m->aKN[worst], (double)m->mM[worst], law);
+    }
     return MD_OK;
 }
 
@@ -4550,21 +4610,100 @@ MD_API md_result md_step(md_model *m, int64_t n)
     return r;
 }
 
+/* The speed of the Hertz time step (md_element_period): the larger of
+   m->impact_speed and the fastest approach present. */
+static double md__law_speed(const md_model *m)
+{
+    double vmax = 0;
+    int i, s, W = m->nCol;
+    const int rows = m->nBall && !m->needRebuild;
+    if (!rows) { /* no rows (or stale ones): twice the fastest element bounds any approach */
+        for (i = 0; i < m->mNum; i++) {
+            const double v2 = (double)m->mVX[i] * m->mVX[i] + (double)m->mVY[i] * m->mVY[i] + (double)m->mVZ[i] * m->mVZ[i];
+            if (v2 > vmax) vmax = v2;
+        }
+        vmax = 2 * sqrt(vmax);
+    } else
+        for (i = 0; i < m->mNum; i++)
+            for (s = 0; s < W; s++) {
+                const size_t a = (size_t)i * W + s;
+                const int j = m->nBall[a];
+                double dx, dy, dz, L, vx, vy, vz, vn, v2, gap;
+                if (j == m->aNum - 1) break; /* padding: the rest of the row */
+                if (j < i) continue;         /* each pair of actives once, from its lower id */
+                dx = m->aX[j] - m->aX[i]; dy = m->aY[j] - m->aY[i]; dz = m->aZ[j] - m->aZ[i];
+                L = sqrt(dx * dx + dy * dy + dz * dz);
+                if (!(L > 0)) continue;
+                vx = (j < m->mNum ? m->mVX[j] : 0) - m->mVX[i];
+                vy = (j < m->mNum ? m->mVY[j] : 0) - m->mVY[i];
+                vz = (j < m->mNum ? m->mVZ[j] : 0) - m->mVZ[i];
+                vn = -(vx * dx + vy * dy + vz * dz) / L; /* > 0: approaching */
+                v2 = vn > 0 ? vn * vn : 0;
+                gap = md__slot_gap(m, i, a);
+                if (gap < 0) { /* pressed: the speed of an impact that reaches this overlap */
+                    const double mi = m->mM[i], ms = j < m->mNum ? mi * m->mM[j] / (mi + m->mM[j]) : mi;
+                    const double U = 0.4 * -(double)md_hertz_force((md_real)gap, m->aR[i], m->aR[j], m->aKN[i],
+                                                                  m->aKN[j]) * -gap;
+                    if (ms > 0) v2 = vn * vn + 2 * U / ms;
+                }
+                if (v2 > vmax) vmax = v2;
+            }
+    if (rows) vmax = sqrt(vmax);
+    return m->impact_speed > vmax ? m->impact_speed : vmax;
+}
+
+/* does row i hold a bond? */
+static int md__has_bond(const md_model *m, int i)
+{
+    int s;
+    for (s = 0; m->bFilter && m->nBall && s < m->nCol; s++)
+        if (m->bFilter[(size_t)i * m->nCol + s]) return 1;
+    return 0;
+}
+
+/* element i's period under the contact law at speed v (Hertz) */
+static double md__law_period(const md_model *m, int i, double v)
+{
+    const double kn = m->aKN[i], ks = m->aKS[i], mass = m->mM[i];
+    double kN, kS;
+    int bonded;
+    if (m->contact_law == MD_LAW_LINEAR || (m->contact_law == MD_LAW_HERTZ && !(v > 0)) ||
+        (m->contact_law == MD_LAW_USER && !m->contact_stiffness))
+        return 2.0 * MD__PI * sqrt(2.0 * mass / sqrt(kn * kn + ks * ks));
+    bonded = md__has_bond(m, i);
+    if (m->contact_law == MD_LAW_HERTZ) {
+        const double R = m->aR[i], Es = 0.5 * kn / (MD__PI * R), Rs = 0.5 * R;
+        const double d = pow(15.0 * mass * v * v / (16.0 * Es * sqrt(Rs)), 0.4);
+        const double tc = 2.943275184324706 * d / v; /* 2 sqrt(pi) G(7/5) / G(9/10) d / v */
+        kN = 2.0 * mass * (MD__PI / tc) * (MD__PI / tc);
+        if (bonded && kN < kn) kN = kn;
+    } else {
+        md_real R = m->aR[i], k = m->aKN[i], K = (md_real)(0.5 * kn), X = 0, out = 0;
+        int b = 0;
+        md_contact_slots in;
+        in.n = 1; in.Xn = &X; in.Ri = &R; in.Rj = &R; in.kni = &k; in.knj = &k; in.Kn = &K; in.bonded = &b;
+        m->contact_stiffness(m->contact_user, &in, &out);
+        if (!(out > 0) || !isfinite((double)out)) return 2.0 * MD__PI * sqrt(2.0 * mass / sqrt(kn * kn + ks * ks));
+        kN = 2.0 * out;
+    }
+    kS = m->shear && (m->aMUp[i] > 0 || bonded) ? ks : 0;
+    return 2.0 * MD__PI * sqrt(2.0 * mass / sqrt(kN * kN + kS * kS));
+}
+
 MD_API double md_element_period(const md_model *m, int i)
 {
-    double kn, ks;
     if (!m || i < 0 || i >= m->mNum) return 0;
-    kn = m->aKN[i]; ks = m->aKS[i];
-    return 2.0 * MD__PI * sqrt(2.0 * m->mM[i] / sqrt(kn * kn + ks * ks));
+    return md__law_period(m, i, m->contact_law == MD_LAW_HERTZ ? md__law_speed(m) : 0);
 }
 
 MD_API double md_standard_dt(const md_model *m)
 {
-    double t = 0, p, e;
+    double t = 0, p, e, v;
     int i;
     if (!m) return 0;
+    v = m->contact_law == MD_LAW_HERTZ && m->impact_speed >= 0 && isfinite(m->impact_speed) ? md__law_speed(m) : 0;
     for (i = 0; i < m->mNum; i++) {
-        double ti = md_element_period(m, i);
+        double ti = md__law_period(m, i, v);
         if (ti > 0 && (t == 0 || ti < t)) t = ti;
     }
     if (!(t > 0)) return 0;
@@ -7560,7 +7699,7 @@ MD_API md_result md_history_write_csv(const md_history *h, const char *path)
    reader accepts), the full lengths are what this build writes; a reader
    takes the entries it knows and gives missing ones their md_model_init
    defaults, so neither the format version nor old files change */
-enum { MD__CK_MODL_INTS_V1 = 11, MD__CK_MODL_DBLS_V1 = 7, MD__CK_MODL_INTS = 17, MD__CK_MODL_DBLS = 15,
+enum { MD__CK_MODL_INTS_V1 = 11, MD__CK_MODL_DBLS_V1 = 7, MD__CK_MODL_INTS = 17, MD__CK_MODL_DBLS = 16,
        MD__CK_MAT_DBLS_V1 = 20, MD__CK_MAT_DBLS = 22, MD__CK_CRACK_BYTES = 44, MD__CK_MAX_CUTS = 32 };
 
 static void md__le(unsigned char *p, uint64_t v, int n)
@@ -7695,8 +7834,9 @@ MD_API md_result md_checkpoint_write(md_model *m, md_write_fn write, void *user)
     for (k = 0; k < 6; k++) md__buf_le(&b, md__dbits(m->domain[k]), 8); /* appended, like the integers */
     md__buf_le(&b, md__dbits(m->dtCheckedValue), 8);
     md__buf_le(&b, md__dbits(m->overlap_limit), 8); /* section 10 */
+    md__buf_le(&b, md__dbits(m->impact_speed), 8);  /* section 10's Hertz time step */
     md__ckw_chunk(&w, "MODL", &b);
-    /* MATS: name and the 20 numbers of each material */
+    /* MATS: name and the 22 numbers of each material */
     b.n = 0;
     md__buf_le(&b, (uint64_t)m->nMat, 4);
     md__buf_le(&b, MD__CK_MAT_DBLS, 4);
@@ -7874,6 +8014,7 @@ static int md__ck_modl(md__ckl *L, const unsigned char *p, uint64_t len)
     v[16] = MD_LAW_LINEAR;       /* contact law (section 8) */
     for (k = 0; k < MD__CK_MODL_DBLS; k++) dv[k] = 0;
     dv[14] = 0.25;               /* overlap limit (section 10) */
+    dv[15] = 0;                  /* impact speed (section 10): the fastest approach present */
     for (k = 0; k < MD__CK_MODL_INTS && (uint64_t)k < ni; k++) v[k] = md__unle(p + 4 + 8 * k, 8);
     for (k = 0; k < MD__CK_MODL_DBLS && (uint64_t)k < nd; k++) dv[k] = md__bitsd(md__unle(p + 8 + 8 * ni + 8 * k, 8));
     if (v[0] < 1 || v[0] > 0x7ffffff0u) return md__ck_bad(L, "aNum %llu out of range", (unsigned long long)v[0]);
@@ -7903,6 +8044,8 @@ static int md__ck_modl(md__ckl *L, const unsigned char *p, uint64_t len)
     t->contact_law = (int)v[16];
     t->overlap_limit = dv[14];
     if (!(t->overlap_limit >= 0)) return md__ck_bad(L, "MODL chunk: overlap limit out of range");
+    t->impact_speed = dv[15];
+    if (!(t->impact_speed >= 0) || !isfinite(t->impact_speed)) return md__ck_bad(L, "MODL chunk: impact speed out of range");
     /* the element and active arrays must all be in the rest of the file:
        a count larger than that is a lie, refused before any allocation */
     need = v[0] * md__table_bytes(f, md__a_fields(t, f));

@@ -202,8 +202,9 @@ typedef struct th_impact {
     double Ra, Rb, v, dt;       /* radii, approach speed, step (0: md_set_standard_dt) */
     int wall;                   /* the other is a wall (at rest), else an active: +v/2 and -v/2 */
     int law;                    /* MD_LAW_HERTZ or MD_LAW_USER */
-    md_contact_fn fn;           /* user law */
+    md_contact_fn fn, stiff;    /* user law and its stiffness */
     void *user;
+    double impact_speed;        /* m->impact_speed */
     double probe;               /* overlap at which to read the loading force (0: none) */
     int watchdog;
     /* out */
@@ -244,6 +245,8 @@ static void th_run_impact(th_impact *t)
     if (t->wall) m.mVX[0] = (md_real)t->v;
     else { m.mVX[0] = (md_real)(t->v / 2); m.mVX[1] = (md_real)(-t->v / 2); }
     md_set_contact_law(&m, t->law, t->law == MD_LAW_USER ? t->fn : NULL, t->user);
+    if (t->stiff) md_set_contact_stiffness(&m, t->stiff);
+    m.impact_speed = t->impact_speed;
     m.watchdog = t->watchdog;
     md_set_nearby_ball(&m);
     t->period_old = 2 * MD__PI * sqrt(2 * m.mM[0] / sqrt((double)m.aKN[0] * m.aKN[0] + (double)m.aKS[0] * m.aKS[0]));
@@ -438,6 +441,104 @@ static void test_chung_ooi(void)
            1e6 * g1[0], 1e-3 * g1[1], 1e6 * g1[2], 1e6 * t.dmax, 1e-3 * t.fmax, 1e6 * t.tc, 1e6 * th[0], 1e-3 * th[1], 1e6 * th[2]);
 }
 
+/* the power law b = 1.5 with the stiffness it reaches at the strain emax */
+typedef struct th_power { md_power_law law; double emax; } th_power;
+static void th_power_fn(void *u, const md_contact_slots *in, md_real *Fn)
+{
+    md_power_law_fn(&((th_power *)u)->law, in, Fn);
+}
+static void th_power_stiffness(void *u, const md_contact_slots *in, md_real *K)
+{
+    const th_power *p = (const th_power *)u;
+    int k;
+    for (k = 0; k < in->n; k++) /* |dFn/dXn| = c Kn b e^(b - 1) */
+        K[k] = (md_real)(p->law.c * in->Kn[k] * p->law.b * pow(p->emax, p->law.b - 1));
+}
+
+/* The time step knows the law. Hertz: the Chung & Ooi test 2 impact (the
+   sphere on the plane, no friction) at 25 steps per contact is refused by
+   the linear element period (dT > T/12.5: the old watchdog's rule, kn of
+   the linear law) and accepted now, its answers within 1e-3 of Hertz
+   theory (0.6e-3, 0.9e-3, 0.8e-3 measured: the O(dt^2) integration error
+   at 25 steps). The other way: a step accepted at 0.2 m/s (5 steps per
+   contact) is refused at 2 m/s, where it would be 3 steps per contact and
+   the contact time is off by more than 2 % (run without the watchdog); the
+   same for a speed the user gives (m->impact_speed) before the impact. A
+   user law (the power law b = 1.5, Hertz-like: Fn = k d^1.5, the same
+   theory with k = c Kn L^-1/2) that reports its stiffness: accepted at 25
+   steps per contact where the linear period refuses, within 1e-3; refused
+   when it reports the stiffness of a 10x faster impact. */
+static void test_law_aware_dt(void)
+{
+    md_material al, rigid, same;
+    th_impact t;
+    double th[3], dt_low;
+    th_power pw;
+    TEST("time step by contact law: Hertz and a user law accepted at 25 steps per contact, refused when too fast");
+    md_material_init_elastic(&al, "aluminium alloy", 7.0e10, 0.30, 2699, 0.2, 0.0, MD_MASS_SPHERE);
+    md_material_init_elastic(&rigid, "rigid plane", 7.0e16, 0.30, 2699, 0.2, 0.0, MD_MASS_SPHERE);
+    th_impact_init(&t, &al, &rigid, 0.1, 1000, 0.2, 1, 25);
+    th_run_impact(&t);
+    th_theory_of(&t, th);
+    CHECK(t.dt > t.period_old / 12.5, "25 steps per contact: dT %g above the linear limit %g (the old refusal)", t.dt,
+          t.period_old / 12.5);
+    CHECK(t.r == MD_OK, "Hertz, 25 steps per contact accepted: %s", t.error);
+    CHECK_REL(t.dmax, th[0], 1e-3, "Hertz 25 steps: max overlap");
+    CHECK_REL(t.fmax, th[1], 1e-3, "Hertz 25 steps: max force");
+    CHECK_REL(t.tc, th[2], 1e-3, "Hertz 25 steps: contact time");
+    /* the standard step: at least 16 steps per contact of the impact (t_c / 25 of a
+       contact with a copy of itself, 1.5x shorter than on the plane, rounded down) */
+    th_impact_init(&t, &al, &rigid, 0.1, 1000, 0.2, 1, 0);
+    th_run_impact(&t);
+    CHECK(t.r == MD_OK && th[2] / t.dt_used >= 16 && th[2] / t.dt_used < 25,
+          "standard dT %g: %.1f steps per contact", t.dt_used, th[2] / t.dt_used);
+    /* too fast */
+    th_impact_init(&t, &al, &rigid, 0.1, 1000, 0.2, 1, 5);
+    dt_low = t.dt;
+    th_run_impact(&t);
+    CHECK(t.r == MD_OK, "5 steps per contact at 0.2 m/s accepted: %s", t.error);
+    th_impact_init(&t, &al, &rigid, 0.1, 1000, 2.0, 1, 0);
+    t.dt = dt_low;
+    th_run_impact(&t);
+    CHECK(t.r == MD_ERR_UNSTABLE && strstr(t.error, "Hertz"), "the same dT at 2 m/s refused: %s", t.error);
+    t.watchdog = 0;
+    th_run_impact(&t);
+    th_theory_of(&t, th);
+    CHECK(t.r == MD_OK && fabs(t.tc / th[2] - 1) > 0.02, "at 2 m/s that dT is %.1f steps per contact, contact time "
+          "off by %.2g (watchdog off)", th[2] / t.dt, t.tc / th[2] - 1);
+    th_impact_init(&t, &al, &rigid, 0.1, 1000, 0.2, 1, 0);
+    t.dt = dt_low;
+    t.impact_speed = 2.0; /* the user expects 2 m/s: refused before any contact */
+    th_run_impact(&t);
+    CHECK(t.r == MD_ERR_UNSTABLE, "impact_speed 2 m/s: dT refused (%s)", t.error);
+    /* a user law with its stiffness */
+    md_material_init_elastic(&same, "aluminium", 7.0e10, 0.30, 2699, 0.2, 0.0, MD_MASS_SPHERE);
+    pw.law.c = 1; pw.law.b = 1.5;
+    th_impact_init(&t, &same, &same, 0.1, 0.1, 0.2, 1, 0);
+    {   /* k = c Kn L^-1/2, Kn = kn/2: the analytic impact of Fn = k d^1.5 */
+        const double Kn = same.kn * 0.5, k = pw.law.c * Kn / sqrt(0.2), ms = 2699 * 4.0 / 3.0 * MD__PI * 1e-3;
+        th_hertz_theory(0.75 * k, 1.0, ms, 0.2, th); /* (4/3) E* sqrt R* = k */
+        pw.emax = th[0] / 0.2;
+    }
+    t.law = MD_LAW_USER; t.fn = th_power_fn; t.stiff = th_power_stiffness; t.user = &pw;
+    t.dt = th[2] / 25;
+    th_run_impact(&t);
+    CHECK(t.dt > t.period_old / 12.5, "user law, 25 steps: dT %g above the linear limit %g", t.dt, t.period_old / 12.5);
+    CHECK(t.r == MD_OK, "user law with its stiffness, 25 steps per contact accepted: %s", t.error);
+    CHECK_REL(t.dmax, th[0], 1e-3, "user law 25 steps: max overlap");
+    CHECK_REL(t.tc, th[2], 1e-3, "user law 25 steps: contact time");
+    t.stiff = NULL;
+    th_run_impact(&t);
+    CHECK(t.r == MD_ERR_UNSTABLE, "the same without its stiffness: the linear period refuses (%s)", t.error);
+    t.stiff = th_power_stiffness;
+    t.dt = th[2] / 10;
+    th_run_impact(&t);
+    CHECK(t.r == MD_OK, "user law, 10 steps per contact accepted: %s", t.error);
+    pw.emax *= pow(10.0, 0.8); /* the strain of a 10x faster impact: (v^2)^(2/5) */
+    th_run_impact(&t);
+    CHECK(t.r == MD_ERR_UNSTABLE, "10 steps per contact with the stiffness of a 10x faster impact refused (%s)", t.error);
+}
+
 static void run_hard_tests(void)
 {
     printf("issue 16: hard cases\n");
@@ -445,4 +546,5 @@ static void run_hard_tests(void)
     test_nsearch_far_wall();
     test_material_elastic();
     test_chung_ooi();
+    test_law_aware_dt();
 }
