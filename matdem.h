@@ -2309,8 +2309,9 @@ static void md__set_dside(md_model *m)
         k = ex + MD__EXP0;
         hist[k < 0 ? 0 : k >= MD__NEXP ? MD__NEXP - 1 : k]++;
     }
-    for (k = 0; k < MD__NEXP && 2 * (seen + hist[k]) < n + 1; k++) seen += hist[k];
-    /* the median lies in [2^(k - EXP0 - 1), 2^(k - EXP0)) */
+    for (k = 0; k < MD__NEXP && seen + hist[k] < (n + 1) / 2; k++) seen += hist[k];
+    /* the (lower) median lies in [2^(k - EXP0 - 1), 2^(k - EXP0)): for a
+       sphere and a wall sphere, the sphere */
     cap = ldexp(1.0, k - MD__EXP0 + 2);
     for (e = 0; e < n; e++)
         if (!(m->aR[e] > cap)) { sum += m->aR[e]; used++; }

@@ -152,6 +152,16 @@ static void test_nsearch_far_wall(void)
     CHECK(m[2].dSide == m[0].dSide, "dSide with the huge wall %g, without %g: the wall must not count", m[2].dSide,
           m[0].dSide);
     CHECK(th_rows_vs_brute(&m[1], &w) == 0 && th_rows_vs_brute(&m[2], &w) == 0, "rows differ from the definition");
+    {   /* a sphere on a wall sphere 1e4 x larger: dSide from the sphere alone (the lower median) */
+        md_model two;
+        double x[2] = {0, 1000.1}, y[2] = {0, 0}, z[2] = {0, 0}, r[2] = {0.1, 1000};
+        md_model_init(&two, NULL);
+        md_add_material(&two, &m[0].Mats[0], NULL);
+        th_add(&two, 1, x, y, z, r, MD_MODEL);
+        th_add(&two, 1, x + 1, y + 1, z + 1, r + 1, MD_WALL);
+        CHECK_REL(two.dSide, 0.4 * 0.1, 1e-15, "dSide of a sphere on a huge wall sphere");
+        md_model_free(&two);
+    }
     /* the wall is in the rows of the bottom layer: 128 of them */
     for (k = 0, w = 0; k < m[2].mNum; k++) w += md_find_slot(&m[2], k, m[2].aNum - 2) >= 0;
     CHECK(w == 128, "%d rows hold the huge wall, want the 128 of the bottom layer", w);
