@@ -2636,7 +2636,7 @@ typedef struct md__grid {
     size_t hmask;
     int *cnt;                /* active -> candidates its own search finds */
     size_t *rstart;          /* active -> candidates found by smaller elements: */
-    int *rfill, *rids;       /* rids[rstart[i] .. rstart[i + 1]) */
+    int *rfill, *rids;       /* rids[rstart[i] .. rstart[i + 1]) (NULL: one level, none) */
 } md__grid;
 
 #define MD__CELL_CLAMP 4611686018427387904.0 /* 2^62 */
@@ -2861,29 +2861,28 @@ static double md__box_cells(const int64_t *lo, const int64_t *hi)
     return ((double)(hi[0] - lo[0]) + 1) * ((double)(hi[1] - lo[1]) + 1) * ((double)(hi[2] - lo[2]) + 1);
 }
 
-/* the grid box of a level of n elements whose cell coordinates are xyz
-   (3 n, scratch of 3 n in t): the whole box if it has at most 2 n + 8
-   cells, else the bulk's (see above), else none */
-static void md__level_box(md__level *L, const int64_t *xyz, int64_t *t, int n)
+/* the grid box of a level (its n elements ids[0 .. n-1], positions P, cell
+   edge L->h; scratch of cap >= n in t, allocated here if *t is NULL): the whole
+   box if it has at most 2 n + 8 cells (2 returned), else the bulk's (see
+   above), else none (1 returned). 0 when out of memory. */
+static int md__level_box(md__level *L, const md_real *const P[3], const int *ids, int n, int64_t **t, int cap)
 {
     const double budget = 2.0 * n + 8;
     int64_t lo[3], hi[3];
-    int d, q;
-    for (d = 0; d < 3; d++) {
-        lo[d] = hi[d] = xyz[d];
-        for (q = 1; q < n; q++) {
-            const int64_t v = xyz[3 * (size_t)q + d];
-            if (v < lo[d]) lo[d] = v;
-            if (v > hi[d]) hi[d] = v;
-        }
+    int d, q, whole = 1;
+    for (d = 0; d < 3; d++) { /* cell_of is monotone: the box of the centres' box */
+        lo[d] = md__cell_of(L->lo[d], L->h);
+        hi[d] = md__cell_of(L->hi[d], L->h);
     }
     if (md__box_cells(lo, hi) > budget) {
         int64_t blo[3], bhi[3];
         const size_t k = (size_t)n / 64;
+        whole = 0;
+        if (!*t && !(*t = (int64_t *)md__alloc((size_t)cap, sizeof(int64_t)))) return 0;
         for (d = 0; d < 3; d++) {
-            for (q = 0; q < n; q++) t[q] = xyz[3 * (size_t)q + d];
-            blo[d] = md__select_i64(t, (size_t)n, k);
-            bhi[d] = md__select_i64(t, (size_t)n, (size_t)n - 1 - k);
+            for (q = 0; q < n; q++) (*t)[q] = md__cell_of(P[d][ids[q]], L->h);
+            blo[d] = md__select_i64(*t, (size_t)n, k);
+            bhi[d] = md__select_i64(*t, (size_t)n, (size_t)n - 1 - k);
         }
         if (md__box_cells(blo, bhi) > budget) { /* no compact bulk: all hashed */
             for (d = 0; d < 3; d++) { lo[d] = 1; hi[d] = 0; }
@@ -2902,6 +2901,7 @@ static void md__level_box(md__level *L, const int64_t *xyz, int64_t *t, int n)
         L->bnx = hi[0] - lo[0] + 1; L->bny = hi[1] - lo[1] + 1;
         L->ng = (int)md__box_cells(lo, hi);
     }
+    return whole ? 2 : 1;
 }
 
 /* Levels, cells and the sorted element list; then the count pass: cnt of
@@ -2911,7 +2911,7 @@ static md_result md__grid_build(md_model *m, md__grid *g)
     const int nE = m->aNum - 1;
     const md_real *P[3];
     int e, k, c, raw, nraw = 0, e0 = 0, *rawlev = NULL, *order = NULL, nmax = 0;
-    int64_t *xyz = NULL, *tmp = NULL;
+    int64_t *tmp = NULL;
     double rmin = 0, fmin;
     size_t hs = 2, total, capCell = 1;
     memset(g, 0, sizeof *g);
@@ -2957,9 +2957,6 @@ static md_result md__grid_build(md_model *m, md__grid *g)
         if (n) { g->lev[k].c0 = rawlev[raw]; g->lev[k].n = n; k++; if (n > nmax) nmax = n; }
     }
     md__free(rawlev); rawlev = NULL;
-    xyz = (int64_t *)md__alloc(3 * (size_t)nE, sizeof(int64_t)); /* cells of order[q] at 3 q */
-    tmp = (int64_t *)md__alloc((size_t)nmax, sizeof(int64_t));
-    if (!xyz || !tmp) goto nomem;
     for (k = 0; k < g->nLev; k++) { /* box, cell edge, grid box and hashed cells of each level */
         md__level *L = &g->lev[k];
         double rmax = 0, h;
@@ -2979,11 +2976,11 @@ static md_result md__grid_build(md_model *m, md__grid *g)
         L->h = h;
         for (d = 0; d < 3; d++) { L->blo[d] = L->olo[d] = 1; L->bhi[d] = L->ohi[d] = 0; } /* empty */
         if (L->n <= MD__FEW_ELEMENTS) { L->one = 1; capCell += 1; continue; }
-        for (q = L->c0; q < L->c0 + L->n; q++)
-            for (d = 0; d < 3; d++) xyz[3 * (size_t)q + d] = md__cell_of(P[d][order[q]], h);
-        md__level_box(L, xyz + 3 * (size_t)L->c0, tmp, L->n);
-        for (q = L->c0; q < L->c0 + L->n; q++) { /* the hashed ones: their box and count (cells <= elements) */
-            const int64_t *v = xyz + 3 * (size_t)q;
+        if ((q = md__level_box(L, P, order + L->c0, L->n, &tmp, nmax)) == 0) goto nomem;
+        for (q = q == 2 ? L->c0 + L->n : L->c0; q < L->c0 + L->n; q++) {
+            /* the hashed ones (none if the grid is the whole box): their box and count (cells <= elements) */
+            int64_t v[3];
+            for (d = 0; d < 3; d++) v[d] = md__cell_of(P[d][order[q]], h);
             if (md__in_box(L->blo, L->bhi, v[0], v[1], v[2])) continue;
             for (d = 0; d < 3; d++) {
                 if (L->nh == 0 || v[d] < L->olo[d]) L->olo[d] = v[d];
@@ -3022,7 +3019,7 @@ static md_result md__grid_build(md_model *m, md__grid *g)
         g->nCell += L->ng;
         for (q = q0; q < q0 + L->n; q++) {
             const int i = order[q];
-            const int64_t x = xyz[3 * (size_t)q], y = xyz[3 * (size_t)q + 1], z = xyz[3 * (size_t)q + 2];
+            const int64_t x = md__cell_of(P[0][i], L->h), y = md__cell_of(P[1][i], L->h), z = md__cell_of(P[2][i], L->h);
             if (md__in_box(L->blo, L->bhi, x, y, z)) c = md__cell_at(g, k, x, y, z);
             else {
                 size_t s = md__cell_hash(k, x, y, z) & g->hmask;
@@ -3047,7 +3044,7 @@ static md_result md__grid_build(md_model *m, md__grid *g)
         }
         L->nh = nk;
     }
-    md__free(xyz); md__free(tmp); xyz = tmp = NULL;
+    md__free(tmp); tmp = NULL;
     /* elements by cell: a counting sort over order keeps ids ascending */
     for (c = 0; c < g->nCell; c++) g->cstart[c + 1] += g->cstart[c];
     for (k = 0; k < nE; k++) { e = order[k]; g->ids[g->cstart[g->ecell[e]]++] = e; }
@@ -3056,9 +3053,12 @@ static md_result md__grid_build(md_model *m, md__grid *g)
     md__free(order); order = NULL;
     /* the count pass */
     g->cnt = (int *)md__alloc((size_t)m->mNum, sizeof(int));
-    g->rfill = (int *)md__calloc((size_t)m->mNum, sizeof(int));
-    g->rstart = (size_t *)md__alloc((size_t)m->mNum + 1, sizeof(size_t));
-    if (!g->cnt || !g->rfill || !g->rstart) goto nomem;
+    if (!g->cnt) goto nomem;
+    if (g->nLev > 1) {
+        g->rfill = (int *)md__calloc((size_t)m->mNum, sizeof(int));
+        g->rstart = (size_t *)md__alloc((size_t)m->mNum + 1, sizeof(size_t));
+        if (!g->rfill || !g->rstart) goto nomem;
+    }
 #ifdef _OPENMP
 #pragma omp parallel for schedule(dynamic, 16) if (m->mNum >= MD__OMP_MIN_ROWS)
 #endif
@@ -3073,6 +3073,7 @@ static md_result md__grid_build(md_model *m, md__grid *g)
         }
     }
     /* the reverse lists: counted in rfill, now filled */
+    if (g->nLev == 1) return MD_OK;
     for (k = 0, total = 0; k < m->mNum; k++) { g->rstart[k] = total; total += (size_t)g->rfill[k]; g->rfill[k] = 0; }
     g->rstart[m->mNum] = total;
     if (total > 0) {
@@ -3090,7 +3091,7 @@ static md_result md__grid_build(md_model *m, md__grid *g)
     }
     return MD_OK;
 nomem:
-    md__free(order); md__free(rawlev); md__free(xyz); md__free(tmp);
+    md__free(order); md__free(rawlev); md__free(tmp);
     md__grid_free(g);
     return MD_ERR_NOMEM;
 }
@@ -3104,7 +3105,7 @@ MD__INLINE int md__slot_kept(const md_model *m, size_t s)
 /* count of row i after a rebuild: candidates + kept slots out of range */
 static int md__row_count(const md_model *m, const md__grid *g, int i)
 {
-    int n = g->cnt[i] + (int)(g->rstart[i + 1] - g->rstart[i]), s, W = m->nBall ? m->nCol : 0;
+    int n = g->cnt[i] + (g->rstart ? (int)(g->rstart[i + 1] - g->rstart[i]) : 0), s, W = m->nBall ? m->nCol : 0;
     for (s = 0; s < W; s++) {
         size_t a = (size_t)i * W + s;
         int j = m->nBall[a];
@@ -3208,7 +3209,10 @@ static void md__row_update(md_model *m, md__grid *g, int i, int c, const int *nb
     }
     oldIds = (int *)old[0];
     n = md__search(m, g, i, c, nb, nnb, ids, W, MD__REV_NONE);
-    for (a = (int)g->rstart[i]; a < (int)g->rstart[i + 1] && n < W; a++) ids[n++] = g->rids[a];
+    if (g->rstart) {
+        size_t q;
+        for (q = g->rstart[i]; q < g->rstart[i + 1] && n < W; q++) ids[n++] = g->rids[q];
+    }
     for (s = 0; s < W; s++) {
         int j = oldIds[s];
         if (j == m->aNum - 1) continue;
