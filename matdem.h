@@ -232,7 +232,10 @@
        symmetric in i and j, so rows i and j stay exact opposites; it loses
        |Fs| only to second order in the rotation.
      - standard dT = min element period / 50, rounded down to one significant
-       digit (3.7e-5 -> 3e-5).
+       digit (3.7e-5 -> 3e-5). The period is the contact law's (section 10):
+       MatDEM's 2 pi sqrt(2m / sqrt(kn^2 + ks^2)) for the linear law; for
+       Hertz, from the Hertz contact time at m->impact_speed or the fastest
+       approach present; for a user law, from the stiffness it reports.
      - friction heat = work put into the shear spring minus its change of
        elastic energy, so the budget closes with sliding.
      - heat of a breaking bond = the energy it held at the start of the step,
@@ -246,6 +249,11 @@
      - heats and move work of a pair are booked to its lower id (the active
        of a pair with a wall), so per-element accounts do not depend on the
        thread count; totals are what they would be split half and half.
+     - materials (section 3): md_material_init is MatDEM's macro -> micro map
+       of a bonded lattice (its element modulus is not E, its mass is the
+       close-packing one, nu x rate <= 0.2); md_material_init_elastic takes
+       E, nu (to 0.5), rho as a contact law wants them (element modulus E /
+       (1 - nu^2)) with the mass rule a choice (sphere or MatDEM's).
      - element scaling with radius R (reference R0 = d/2 of the material):
        aKN, aKS ~ R; aFS0 ~ R^2; aBF and mass ~ R^3; mVis ~ R^2 (docs/model.md 5).
      - a bonded pair is never dropped by a neighbour rebuild; when it has left
@@ -269,7 +277,7 @@
        first contact are right from the first step.
      - the watchdog (m->watchdog, on by default; section 10): md_step refuses a
        dT above T_min / 12.5 (4 x the unrounded standard step, MatDEM's own
-       limit), and stops with MD_ERR_UNSTABLE naming the element when one is
+       limit; T of the contact law, checked again every 1000 steps), and stops with MD_ERR_UNSTABLE naming the element when one is
        no longer finite, moves more than dSide / 2 in one step (contacts could
        be missed), or leaves the domain set by md_set_domain.
      - big overlaps: the first md_step after md_add_elements checks non-clump
@@ -421,8 +429,22 @@ typedef struct md_material {
     double fb;       /* element breaking force aBF = kn * xb, N */
     double fs0;      /* initial shear strength aFS0, N */
     double mup;      /* inter-element friction coefficient aMUp */
-    double mass;     /* element mass, kg (close packing, rho d^3 / sqrt 2) */
+    double mass;     /* element mass, kg (mass_rule: rho d^3 / sqrt 2 or rho pi d^3 / 6) */
+    int kind;        /* MD_MATERIAL_LATTICE (md_material_init) or _ELASTIC (md_material_init_elastic) */
+    int mass_rule;   /* MD_MASS_MATDEM (default) or MD_MASS_SPHERE */
 } md_material;
+
+/* md_material.kind: which map gives the micro values.
+   LATTICE: MatDEM's macro -> micro map of a bonded close-packed lattice
+     (E, nu, Tu, Cu, mui, rho, with the rates; it bounds nu x rate <= 0.2).
+   ELASTIC: elastic constants for contact laws (Hertz, unbonded grains):
+     element modulus E / (1 - nu^2), the one the Hertz law reads, so a pair
+     has E* = 1 / ((1 - nu1^2)/E1 + (1 - nu2^2)/E2); nu up to 0.5. */
+enum { MD_MATERIAL_LATTICE = 0, MD_MATERIAL_ELASTIC = 1 };
+/* md_material.mass_rule: element mass of diameter d. MATDEM: rho d^3 /
+   sqrt 2, the close-packing share of volume (MatDEM's, 1.35 x a sphere's;
+   the bonded lattice's stiffness map assumes it); SPHERE: rho pi d^3 / 6. */
+enum { MD_MASS_MATDEM = 0, MD_MASS_SPHERE = 1 };
 
 /* pair-level micro values (the names of docs/model.md 5) */
 typedef struct md_micro {
@@ -430,13 +452,33 @@ typedef struct md_micro {
 } md_micro;
 
 /* Fill *mat from macro properties with the default rates and compute the micro
-   values. Refuses (MD_ERR_MATERIAL, message) non-positive E, Tu, Cu, rho, d,
-   nu*rate > 0.2 (Ks < 0) and mui*rate < 0.354 (mup < 0). */
+   values (kind MD_MATERIAL_LATTICE, MatDEM's bonded-lattice map, MatDEM's
+   mass). Refuses (MD_ERR_MATERIAL) non-positive E, Tu, Cu, rho, d,
+   nu*rate > 0.2 (Ks < 0: the lattice map's own limit) and mui*rate <
+   0.354 (mup < 0). On a refusal *mat holds the inputs and no micro values:
+   md_material_check (or md_add_material, in the model's message) says why. */
 MD_API md_result md_material_init(md_material *mat, const char *name, double E,
                                   double nu, double Tu, double Cu, double mui,
                                   double rho, double d);
-/* recompute the micro values of *mat after changing its macro fields or rates */
+/* A material for contact laws from elastic constants (kind
+   MD_MATERIAL_ELASTIC): Young's modulus E (Pa), Poisson ratio nu in
+   (-1, 0.5], density rho, element diameter d, friction coefficient mu
+   (aMUp), mass_rule MD_MASS_SPHERE or MD_MASS_MATDEM. Element values for
+   diameter d (scaled with radius like any material): kn = pi (d/2) E /
+   (1 - nu^2), so md_hertz_force sees E/(1 - nu^2) and R; ks = kn 2(1 - nu)
+   / (2 - nu) (Mindlin's ratio of tangential to normal stiffness); no bond
+   strength (xb = fb = fs0 = 0: bonds of it break at once; bonded rock
+   takes md_material_init). Under the linear law kn is the element spring.
+   Refusals as md_material_init. */
+MD_API md_result md_material_init_elastic(md_material *mat, const char *name, double E, double nu,
+                                          double rho, double d, double mu, int mass_rule);
+/* recompute the micro values of *mat (either kind) after changing its macro
+   fields, rates or mass rule */
 MD_API md_result md_material_compute(md_material *mat);
+/* MD_OK if *mat's macro fields make a material of its kind, else
+   MD_ERR_MATERIAL and, in why, which value and which limit (the lattice
+   map's or elasticity's) refuse it */
+MD_API md_result md_material_check(const md_material *mat, char *why, size_t why_size);
 /* the forward map on rated values, without a material: macro[6] = E nu Tu Cu
    mui rho (already multiplied by their rates), d the diameter */
 MD_API md_result md_macro_to_micro(const double macro[6], double d, md_micro *out,
@@ -558,6 +600,9 @@ typedef struct md_model {
     int contact_law;            /* MD_LAW_LINEAR (default), _HERTZ, _USER */
     md_contact_fn contact_fn;   /* the user law (MD_LAW_USER) */
     void *contact_user;
+    md_contact_fn contact_stiffness; /* the user law's stiffness, for dT (md_set_contact_stiffness) */
+    double impact_speed;        /* m/s (rw): the fastest approach expected, for the
+                                   Hertz time step (0: the largest present) */
     double overlap_limit;       /* overlap / smaller radius flagged (0.25) */
     int overlapCheck;           /* internal: elements added since the check */
     /* time */
@@ -747,8 +792,18 @@ struct md_contact_slots {
     const int *bonded;        /* 1: bonded (tension allowed) */
 };
 
-/* law MD_LAW_*; fn and user only for MD_LAW_USER (else NULL) */
+/* law MD_LAW_*; fn and user only for MD_LAW_USER (else NULL). Clears the
+   stiffness callback below. */
 MD_API md_result md_set_contact_law(md_model *m, int law, md_contact_fn fn, void *user);
+/* Optional for MD_LAW_USER: the law's stiffness, so that md_standard_dt
+   and the watchdog use the law's period instead of the linear one. The
+   callback has the law's signature (and gets its user pointer); it is
+   called with the self pairs of the actives (Ri = Rj = R, kni = knj = aKN,
+   Kn = aKN / 2, Xn = 0, not bonded) and writes K[k] > 0: the largest
+   normal stiffness |dFn/dXn| (N/m) the law reaches for such a pair in the
+   run (e.g. at the largest overlap expected). For the linear law that is
+   Kn. NULL (the default): the linear period. Set it after the law. */
+MD_API md_result md_set_contact_stiffness(md_model *m, md_contact_fn stiffness);
 
 /* the Hertz normal force of one pair in compression (Xn < 0), N */
 MD_API md_real md_hertz_force(md_real Xn, md_real Ri, md_real Rj, md_real kni, md_real knj);
@@ -759,7 +814,26 @@ MD_API void md_power_law_fn(void *user, const md_contact_slots *in, md_real *Fn)
 /* ==========================================================================
    10. Stepping
    ========================================================================== */
-/* one element's period 2 pi sqrt(2m / sqrt(kn^2 + ks^2)) */
+/* One element's period 2 pi sqrt(2m / sqrt(kN^2 + kS^2)), with the element
+   stiffness of the contact law:
+     linear  kN = aKN, kS = aKS (MatDEM's element period).
+     Hertz   kN from the Hertz contact of the element with a fixed copy of
+             itself (m* = m, R* = R/2, E* = E_i/2, E_i = aKN/(pi R)) at the
+             speed v: duration t_c = 2.94328 d/v, d = (15 m v^2 / (16 E*
+             sqrt R*))^(2/5) (Hertz; Johnson 1985, 11.4), and kN = 2 m
+             (pi / t_c)^2, the linear element whose contact lasts as long
+             (so the standard step is t_c / 25 of that contact). kN >= aKN
+             for an element with bonds (they pull linearly). kS = aKS where
+             the shear spring can hold a force (m->shear, and friction > 0
+             or a bond), else 0. v is the larger of m->impact_speed and the
+             fastest approach present: over the pairs in the rows, the
+             normal approach speed, for a pressed pair the impact speed that
+             reaches its present overlap (its stored energy counted; before
+             the rows are built, twice the fastest element). With no speed
+             at all the linear period.
+     user    kN = 2 K, K the stiffness the law reports (md_set_contact_stiffness),
+             kS as for Hertz; without a stiffness callback the linear period.
+   For Hertz each call finds v; md_standard_dt and the watchdog find it once. */
 MD_API double md_element_period(const md_model *m, int i);
 /* standard dT (min period / 50, rounded down to one significant digit) */
 MD_API double md_standard_dt(const md_model *m);
@@ -1716,9 +1790,9 @@ MD_API md_result md_macro_to_micro(const double macro[6], double d, md_micro *ou
     else if (!(d > 0)) bad = "element diameter d must be > 0";
     else if (!(nu >= 0)) bad = "Poisson ratio must be >= 0";
     else if (nu > 0.2)
-        bad = "Poisson ratio (times its rate) > 0.2 gives Ks = Kn(1-5nu)/(1+nu) < 0; "
-              "a packing reaches larger nu through its structure, so the rate (0.8) "
-              "lowers the input";
+        bad = "Poisson ratio x rate > 0.2: the bonded-lattice map's limit (Ks = Kn(1-5nu)/(1+nu) < 0; "
+              "nu <= 0.25 at rate 0.8), not Hertz's or unbonded grains': for those use "
+              "md_material_init_elastic (nu <= 0.5)";
     else if (!(mui >= 0.25 * s2))
         bad = "internal friction mui (times its rate) < 0.354 gives a negative "
               "inter-element friction mup";
@@ -1754,21 +1828,78 @@ MD_API void md_micro_to_macro(const md_micro *p, double d, double macro[6])
     macro[5] = p->Mp * s2 / (d * d * d);
 }
 
+/* the element mass of diameter d by the material's rule */
+static double md__material_mass(const md_material *mat, double rho, double d)
+{
+    return mat->mass_rule == MD_MASS_SPHERE ? rho * MD__PI * d * d * d / 6.0 : rho * d * d * d / sqrt(2.0);
+}
+
+/* an elastic (contact-law) material: the checks, in why */
+static md_result md__elastic_check(const md_material *mat, char *why, size_t why_size)
+{
+    const char *bad = NULL;
+    char buf[240];
+    if (!(mat->E > 0) || !isfinite(mat->E)) bad = "Young's modulus E must be > 0 and finite";
+    else if (!(mat->rho > 0) || !isfinite(mat->rho)) bad = "density rho must be > 0 and finite";
+    else if (!(mat->d > 0) || !isfinite(mat->d)) bad = "element diameter d must be > 0 and finite";
+    else if (!(mat->nu > -1 && mat->nu <= 0.5)) {
+        snprintf(buf, sizeof buf, "Poisson ratio nu = %g outside (-1, 0.5]: isotropic elasticity's limit "
+                 "(bulk and shear moduli > 0; the lattice map's 0.25 is not for contact-law materials)", mat->nu);
+        bad = buf;
+    } else if (!(mat->mup >= 0) || !isfinite(mat->mup)) bad = "friction coefficient mu must be >= 0 and finite";
+    else if (mat->mass_rule != MD_MASS_MATDEM && mat->mass_rule != MD_MASS_SPHERE)
+        bad = "mass rule must be MD_MASS_SPHERE or MD_MASS_MATDEM";
+    if (!bad) return MD_OK;
+    if (why && why_size) snprintf(why, why_size, "%s", bad);
+    return MD_ERR_MATERIAL;
+}
+
+MD_API md_result md_material_check(const md_material *mat, char *why, size_t why_size)
+{
+    double macro[6];
+    md_micro p;
+    int k;
+    if (!mat) {
+        if (why && why_size) snprintf(why, why_size, "NULL material");
+        return MD_ERR_ARG;
+    }
+    if (mat->kind == MD_MATERIAL_ELASTIC) return md__elastic_check(mat, why, why_size);
+    if (mat->kind != MD_MATERIAL_LATTICE || (mat->mass_rule != MD_MASS_MATDEM && mat->mass_rule != MD_MASS_SPHERE)) {
+        if (why && why_size) snprintf(why, why_size, "unknown material kind %d or mass rule %d", mat->kind, mat->mass_rule);
+        return MD_ERR_MATERIAL;
+    }
+    macro[0] = mat->E; macro[1] = mat->nu; macro[2] = mat->Tu;
+    macro[3] = mat->Cu; macro[4] = mat->mui; macro[5] = mat->rho;
+    for (k = 0; k < 6; k++) {
+        if (!(mat->rate[k] > 0)) {
+            if (why && why_size) snprintf(why, why_size, "a rate is not > 0");
+            return MD_ERR_MATERIAL;
+        }
+        macro[k] *= mat->rate[k];
+    }
+    return md_macro_to_micro(macro, mat->d, &p, why, why_size);
+}
+
 MD_API md_result md_material_compute(md_material *mat)
 {
     double macro[6];
     md_micro p;
     md_result r;
-    char why[200];
     int k;
     if (!mat) return MD_ERR_ARG;
+    if ((r = md_material_check(mat, NULL, 0)) != MD_OK) return r;
+    if (mat->kind == MD_MATERIAL_ELASTIC) {
+        const double nu = mat->nu;
+        mat->kn = MD__PI * 0.5 * mat->d * mat->E / (1.0 - nu * nu);
+        mat->ks = mat->kn * 2.0 * (1.0 - nu) / (2.0 - nu);
+        mat->xb = mat->fb = mat->fs0 = 0;
+        mat->mass = md__material_mass(mat, mat->rho, mat->d);
+        return MD_OK;
+    }
     macro[0] = mat->E; macro[1] = mat->nu; macro[2] = mat->Tu;
     macro[3] = mat->Cu; macro[4] = mat->mui; macro[5] = mat->rho;
-    for (k = 0; k < 6; k++) {
-        if (!(mat->rate[k] > 0)) return MD_ERR_MATERIAL;
-        macro[k] *= mat->rate[k];
-    }
-    r = md_macro_to_micro(macro, mat->d, &p, why, sizeof why);
+    for (k = 0; k < 6; k++) macro[k] *= mat->rate[k];
+    r = md_macro_to_micro(macro, mat->d, &p, NULL, 0);
     if (r != MD_OK) return r;
     /* element values: two element springs in series make the pair */
     mat->kn = 2.0 * p.Kn;
@@ -1777,7 +1908,7 @@ MD_API md_result md_material_compute(md_material *mat)
     mat->fb = mat->kn * mat->xb;
     mat->fs0 = p.Fs0;
     mat->mup = p.mup;
-    mat->mass = p.Mp;
+    mat->mass = mat->mass_rule == MD_MASS_SPHERE ? md__material_mass(mat, macro[5], mat->d) : p.Mp;
     return MD_OK;
 }
 
@@ -1793,9 +1924,10 @@ static const char *md__material_bad(const md_material *t, double *v)
     const double val[9] = {t->d, t->kn, t->ks, t->xb, t->fb, t->fs0, t->mup, t->mass, period};
     static const char *const names[9] = {"diameter d", "kn", "ks", "xb", "fb", "fs0", "mup", "mass", "period"};
     int k;
-    for (k = 0; k < 9; k++) {
+    for (k = 0; k < 9; k++) { /* ks and mup may be 0; bond strengths too where there are none (elastic) */
+        const int zero_ok = k == 2 || k == 6 || (k >= 3 && k <= 5 && t->kind == MD_MATERIAL_ELASTIC);
         *v = val[k];
-        if (!isfinite(val[k]) || (k == 2 || k == 6 ? !(val[k] >= 0) : !(val[k] > 0))) return names[k];
+        if (!isfinite(val[k]) || (zero_ok ? !(val[k] >= 0) : !(val[k] > 0))) return names[k];
     }
     *v = t->mass; /* a denormal mass is > 0, but 1 / mass (the integrator's) is infinite */
     if (!isfinite(1.0 / t->mass)) return "mass (1 / mass is not finite)";
@@ -1819,9 +1951,31 @@ MD_API md_result md_material_init(md_material *mat, const char *name, double E,
     r = md_material_compute(&t);
     if (r == MD_OK) {
         double v;
-        if (md__material_bad(&t, &v)) return MD_ERR_MATERIAL;
-        *mat = t;
+        if (md__material_bad(&t, &v)) r = MD_ERR_MATERIAL;
     }
+    *mat = t; /* refused: the inputs, for md_material_check to explain */
+    return r;
+}
+
+MD_API md_result md_material_init_elastic(md_material *mat, const char *name, double E, double nu,
+                                          double rho, double d, double mu, int mass_rule)
+{
+    md_material t;
+    md_result r;
+    int k;
+    if (!mat) return MD_ERR_ARG;
+    memset(&t, 0, sizeof t);
+    snprintf(t.name, sizeof t.name, "%s", name ? name : "");
+    t.kind = MD_MATERIAL_ELASTIC;
+    t.mass_rule = mass_rule;
+    t.E = E; t.nu = nu; t.rho = rho; t.d = d; t.mup = mu;
+    for (k = 0; k < 6; k++) t.rate[k] = 1;
+    r = md_material_compute(&t);
+    if (r == MD_OK) {
+        double v;
+        if (md__material_bad(&t, &v)) r = MD_ERR_MATERIAL;
+    }
+    *mat = t;
     return r;
 }
 
@@ -2169,11 +2323,8 @@ MD_API md_result md_add_material(md_model *m, const md_material *mat, int *id)
     t.name[sizeof t.name - 1] = 0; /* a name that runs past its bytes is cut */
     r = md_material_compute(&t);
     if (r != MD_OK) {
-        double macro[6] = {t.E * t.rate[0], t.nu * t.rate[1], t.Tu * t.rate[2],
-                           t.Cu * t.rate[3], t.mui * t.rate[4], t.rho * t.rate[5]};
-        md_micro p2;
-        char why[200] = "a rate is not > 0";
-        md_macro_to_micro(macro, t.d, &p2, why, sizeof why);
+        char why[400] = "";
+        md_material_check(&t, why, sizeof why);
         return md__fail(m, r, "md_add_material '%s': %s", t.name, why);
     }
     {
@@ -2475,8 +2626,9 @@ static void md__set_dside(md_model *m)
         k = ex + MD__EXP0;
         hist[k < 0 ? 0 : k >= MD__NEXP ? MD__NEXP - 1 : k]++;
     }
-    for (k = 0; k < MD__NEXP && 2 * (seen + hist[k]) < n + 1; k++) seen += hist[k];
-    /* the median lies in [2^(k - EXP0 - 1), 2^(k - EXP0)) */
+    for (k = 0; k < MD__NEXP && seen + hist[k] < (n + 1) / 2; k++) seen += hist[k];
+    /* the (lower) median lies in [2^(k - EXP0 - 1), 2^(k - EXP0)): for a
+       sphere and a wall sphere, the sphere */
     cap = ldexp(1.0, k - MD__EXP0 + 2);
     for (e = 0; e < n; e++)
         if (!(m->aR[e] > cap)) { sum += m->aR[e]; used++; }
@@ -2917,7 +3069,7 @@ typedef struct md__grid {
     size_t hmask;
     int *cnt;                /* active -> candidates its own search finds */
     size_t *rstart;          /* active -> candidates found by smaller elements: */
-    int *rfill, *rids;       /* rids[rstart[i] .. rstart[i + 1]) */
+    int *rfill, *rids;       /* rids[rstart[i] .. rstart[i + 1]) (NULL: one level, none) */
 } md__grid;
 
 #define MD__CELL_CLAMP 4611686018427387904.0 /* 2^62 */
@@ -3142,29 +3294,28 @@ static double md__box_cells(const int64_t *lo, const int64_t *hi)
     return ((double)(hi[0] - lo[0]) + 1) * ((double)(hi[1] - lo[1]) + 1) * ((double)(hi[2] - lo[2]) + 1);
 }
 
-/* the grid box of a level of n elements whose cell coordinates are xyz
-   (3 n, scratch of 3 n in t): the whole box if it has at most 2 n + 8
-   cells, else the bulk's (see above), else none */
-static void md__level_box(md__level *L, const int64_t *xyz, int64_t *t, int n)
+/* the grid box of a level (its n elements ids[0 .. n-1], positions P, cell
+   edge L->h; scratch of cap >= n in t, allocated here if *t is NULL): the whole
+   box if it has at most 2 n + 8 cells (2 returned), else the bulk's (see
+   above), else none (1 returned). 0 when out of memory. */
+static int md__level_box(md__level *L, const md_real *const P[3], const int *ids, int n, int64_t **t, int cap)
 {
     const double budget = 2.0 * n + 8;
     int64_t lo[3], hi[3];
-    int d, q;
-    for (d = 0; d < 3; d++) {
-        lo[d] = hi[d] = xyz[d];
-        for (q = 1; q < n; q++) {
-            const int64_t v = xyz[3 * (size_t)q + d];
-            if (v < lo[d]) lo[d] = v;
-            if (v > hi[d]) hi[d] = v;
-        }
+    int d, q, whole = 1;
+    for (d = 0; d < 3; d++) { /* cell_of is monotone: the box of the centres' box */
+        lo[d] = md__cell_of(L->lo[d], L->h);
+        hi[d] = md__cell_of(L->hi[d], L->h);
     }
     if (md__box_cells(lo, hi) > budget) {
         int64_t blo[3], bhi[3];
         const size_t k = (size_t)n / 64;
+        whole = 0;
+        if (!*t && !(*t = (int64_t *)md__alloc((size_t)cap, sizeof(int64_t)))) return 0;
         for (d = 0; d < 3; d++) {
-            for (q = 0; q < n; q++) t[q] = xyz[3 * (size_t)q + d];
-            blo[d] = md__select_i64(t, (size_t)n, k);
-            bhi[d] = md__select_i64(t, (size_t)n, (size_t)n - 1 - k);
+            for (q = 0; q < n; q++) (*t)[q] = md__cell_of(P[d][ids[q]], L->h);
+            blo[d] = md__select_i64(*t, (size_t)n, k);
+            bhi[d] = md__select_i64(*t, (size_t)n, (size_t)n - 1 - k);
         }
         if (md__box_cells(blo, bhi) > budget) { /* no compact bulk: all hashed */
             for (d = 0; d < 3; d++) { lo[d] = 1; hi[d] = 0; }
@@ -3183,6 +3334,7 @@ static void md__level_box(md__level *L, const int64_t *xyz, int64_t *t, int n)
         L->bnx = hi[0] - lo[0] + 1; L->bny = hi[1] - lo[1] + 1;
         L->ng = (int)md__box_cells(lo, hi);
     }
+    return whole ? 2 : 1;
 }
 
 /* Levels, cells and the sorted element list; then the count pass: cnt of
@@ -3192,7 +3344,7 @@ static md_result md__grid_build(md_model *m, md__grid *g)
     const int nE = m->aNum - 1;
     const md_real *P[3];
     int e, k, c, raw, nraw = 0, e0 = 0, *rawlev = NULL, *order = NULL, nmax = 0;
-    int64_t *xyz = NULL, *tmp = NULL;
+    int64_t *tmp = NULL;
     double rmin = 0, fmin;
     size_t hs = 2, total, capCell = 1;
     memset(g, 0, sizeof *g);
@@ -3238,9 +3390,6 @@ static md_result md__grid_build(md_model *m, md__grid *g)
         if (n) { g->lev[k].c0 = rawlev[raw]; g->lev[k].n = n; k++; if (n > nmax) nmax = n; }
     }
     md__free(rawlev); rawlev = NULL;
-    xyz = (int64_t *)md__alloc(3 * (size_t)nE, sizeof(int64_t)); /* cells of order[q] at 3 q */
-    tmp = (int64_t *)md__alloc((size_t)nmax, sizeof(int64_t));
-    if (!xyz || !tmp) goto nomem;
     for (k = 0; k < g->nLev; k++) { /* box, cell edge, grid box and hashed cells of each level */
         md__level *L = &g->lev[k];
         double rmax = 0, h;
@@ -3260,11 +3409,11 @@ static md_result md__grid_build(md_model *m, md__grid *g)
         L->h = h;
         for (d = 0; d < 3; d++) { L->blo[d] = L->olo[d] = 1; L->bhi[d] = L->ohi[d] = 0; } /* empty */
         if (L->n <= MD__FEW_ELEMENTS) { L->one = 1; capCell += 1; continue; }
-        for (q = L->c0; q < L->c0 + L->n; q++)
-            for (d = 0; d < 3; d++) xyz[3 * (size_t)q + d] = md__cell_of(P[d][order[q]], h);
-        md__level_box(L, xyz + 3 * (size_t)L->c0, tmp, L->n);
-        for (q = L->c0; q < L->c0 + L->n; q++) { /* the hashed ones: their box and count (cells <= elements) */
-            const int64_t *v = xyz + 3 * (size_t)q;
+        if ((q = md__level_box(L, P, order + L->c0, L->n, &tmp, nmax)) == 0) goto nomem;
+        for (q = q == 2 ? L->c0 + L->n : L->c0; q < L->c0 + L->n; q++) {
+            /* the hashed ones (none if the grid is the whole box): their box and count (cells <= elements) */
+            int64_t v[3];
+            for (d = 0; d < 3; d++) v[d] = md__cell_of(P[d][order[q]], h);
             if (md__in_box(L->blo, L->bhi, v[0], v[1], v[2])) continue;
             for (d = 0; d < 3; d++) {
                 if (L->nh == 0 || v[d] < L->olo[d]) L->olo[d] = v[d];
@@ -3303,7 +3452,7 @@ static md_result md__grid_build(md_model *m, md__grid *g)
         g->nCell += L->ng;
         for (q = q0; q < q0 + L->n; q++) {
             const int i = order[q];
-            const int64_t x = xyz[3 * (size_t)q], y = xyz[3 * (size_t)q + 1], z = xyz[3 * (size_t)q + 2];
+            const int64_t x = md__cell_of(P[0][i], L->h), y = md__cell_of(P[1][i], L->h), z = md__cell_of(P[2][i], L->h);
             if (md__in_box(L->blo, L->bhi, x, y, z)) c = md__cell_at(g, k, x, y, z);
             else {
                 size_t s = md__cell_hash(k, x, y, z) & g->hmask;
@@ -3328,7 +3477,7 @@ static md_result md__grid_build(md_model *m, md__grid *g)
         }
         L->nh = nk;
     }
-    md__free(xyz); md__free(tmp); xyz = tmp = NULL;
+    md__free(tmp); tmp = NULL;
     /* elements by cell: a counting sort over order keeps ids ascending */
     for (c = 0; c < g->nCell; c++) g->cstart[c + 1] += g->cstart[c];
     for (k = 0; k < nE; k++) { e = order[k]; g->ids[g->cstart[g->ecell[e]]++] = e; }
@@ -3337,9 +3486,12 @@ static md_result md__grid_build(md_model *m, md__grid *g)
     md__free(order); order = NULL;
     /* the count pass */
     g->cnt = (int *)md__alloc((size_t)m->mNum, sizeof(int));
-    g->rfill = (int *)md__calloc((size_t)m->mNum, sizeof(int));
-    g->rstart = (size_t *)md__alloc((size_t)m->mNum + 1, sizeof(size_t));
-    if (!g->cnt || !g->rfill || !g->rstart) goto nomem;
+    if (!g->cnt) goto nomem;
+    if (g->nLev > 1) {
+        g->rfill = (int *)md__calloc((size_t)m->mNum, sizeof(int));
+        g->rstart = (size_t *)md__alloc((size_t)m->mNum + 1, sizeof(size_t));
+        if (!g->rfill || !g->rstart) goto nomem;
+    }
 #ifdef _OPENMP
 #pragma omp parallel for schedule(dynamic, 16) if (m->mNum >= MD__OMP_MIN_ROWS)
 #endif
@@ -3354,6 +3506,7 @@ static md_result md__grid_build(md_model *m, md__grid *g)
         }
     }
     /* the reverse lists: counted in rfill, now filled */
+    if (g->nLev == 1) return MD_OK;
     for (k = 0, total = 0; k < m->mNum; k++) { g->rstart[k] = total; total += (size_t)g->rfill[k]; g->rfill[k] = 0; }
     g->rstart[m->mNum] = total;
     if (total > 0) {
@@ -3371,7 +3524,7 @@ static md_result md__grid_build(md_model *m, md__grid *g)
     }
     return MD_OK;
 nomem:
-    md__free(order); md__free(rawlev); md__free(xyz); md__free(tmp);
+    md__free(order); md__free(rawlev); md__free(tmp);
     md__grid_free(g);
     return MD_ERR_NOMEM;
 }
@@ -3385,7 +3538,7 @@ MD__INLINE int md__slot_kept(const md_model *m, size_t s)
 /* count of row i after a rebuild: candidates + kept slots out of range */
 static int md__row_count(const md_model *m, const md__grid *g, int i)
 {
-    int n = g->cnt[i] + (int)(g->rstart[i + 1] - g->rstart[i]), s, W = m->nBall ? m->nCol : 0;
+    int n = g->cnt[i] + (g->rstart ? (int)(g->rstart[i + 1] - g->rstart[i]) : 0), s, W = m->nBall ? m->nCol : 0;
     for (s = 0; s < W; s++) {
         size_t a = (size_t)i * W + s;
         int j = m->nBall[a];
@@ -3523,7 +3676,10 @@ static void md__row_update(md_model *m, md__grid *g, int i, int c, const int *nb
     }
     oldIds = (int *)old[0];
     n = md__search(m, g, i, c, nb, nnb, ids, W, MD__REV_NONE);
-    for (a = (int)g->rstart[i]; a < (int)g->rstart[i + 1] && n < W; a++) ids[n++] = g->rids[a];
+    if (g->rstart) {
+        size_t q;
+        for (q = g->rstart[i]; q < g->rstart[i + 1] && n < W; q++) ids[n++] = g->rids[q];
+    }
     for (s = 0; s < W; s++) {
         int j = oldIds[s];
         md_real c = 0;
@@ -3895,7 +4051,19 @@ MD_API md_result md_set_contact_law(md_model *m, int law, md_contact_fn fn, void
     m->contact_law = law;
     m->contact_fn = fn;
     m->contact_user = user;
+    m->contact_stiffness = NULL;
     m->needPrime = 1; /* accelerations of the new law */
+    return MD_OK;
+}
+
+MD_API md_result md_set_contact_stiffness(md_model *m, md_contact_fn stiffness)
+{
+    if (!m) return MD_ERR_ARG;
+    if (stiffness && m->contact_law != MD_LAW_USER)
+        return md__fail(m, MD_ERR_STATE, "md_set_contact_stiffness: a stiffness callback is for a user law "
+                        "(md_set_contact_law with MD_LAW_USER first)");
+    m->contact_stiffness = stiffness;
+    m->dtCheckedValue = 0; /* the watchdog checks dT again at the next step */
     return MD_OK;
 }
 
@@ -4898,25 +5066,38 @@ static md_result md__watch(md_model *m)
     return MD_OK;
 }
 
+static double md__law_speed(const md_model *m);
+static double md__law_period(const md_model *m, int i, double v);
+
 /* dT against the stiffest element: beyond 4 x the standard step (1/12.5 of
-   the shortest element period) velocity Verlet becomes unstable in a dense
-   packing (MatDEM's own advice is "at most 4 x"). */
+   the shortest element period, the period of the contact law) velocity
+   Verlet becomes unstable in a dense packing (MatDEM's own advice is "at
+   most 4 x"). */
 static md_result md__check_dt(md_model *m, int record)
 {
     int i, worst = -1;
-    double tmin = 0;
+    double tmin = 0, v = 0;
+    if (!(m->impact_speed >= 0) || !isfinite(m->impact_speed))
+        return md__fail(m, MD_ERR_STATE, "md_step: impact_speed = %g m/s must be >= 0 and finite", m->impact_speed);
+    if (m->contact_law == MD_LAW_HERTZ) v = md__law_speed(m);
     for (i = 0; i < m->mNum; i++) {
-        double t = md_element_period(m, i);
+        double t = md__law_period(m, i, v);
         if (t > 0 && (worst < 0 || t < tmin)) { tmin = t; worst = i; }
     }
     /* only a dT that passed is remembered (record = 1): a refused one is
        checked (and refused) again at every call while it stands, and the
        refusal changes nothing */
-    if (worst >= 0 && m->dT > tmin / 12.5 * (1 + 1e-12))
+    if (worst >= 0 && m->dT > tmin / 12.5 * (1 + 1e-12)) {
+        char law[96] = "";
+        if (m->contact_law == MD_LAW_HERTZ && v > 0)
+            snprintf(law, sizeof law, ", Hertz contact at %g m/s (m->impact_speed or the fastest approach)", v);
+        else if (m->contact_law == MD_LAW_USER && m->contact_stiffness)
+            snprintf(law, sizeof law, ", the user law's stiffness");
         return md__fail(m, MD_ERR_UNSTABLE, "md_step: dT = %g s is above the stable limit %g s (4 x the standard "
-                        "step, 1/12.5 of the period %g s of element %d, kn = %g N/m, m = %g kg): lower dT "
+                        "step, 1/12.5 of the period %g s of element %d, kn = %g N/m, m = %g kg%s): lower dT "
                         "(md_set_standard_dt), or set m->watchdog = 0 to run anyway",
-                        m->dT, tmin / 12.5, tmin, worst, (double)m->aKN[worst], (double)m->mM[worst]);
+                        m->dT, tmin / 12.5, tmin, worst, (double)m->aKN[worst], (double)m->mM[worst], law);
+    }
     if (record) {
         m->dtChecked = m->step;
         m->dtCheckedValue = m->dT;
@@ -5228,21 +5409,100 @@ MD_API md_result md_step(md_model *m, int64_t n)
     return r != MD_OK ? r : lost;
 }
 
+/* The speed of the Hertz time step (md_element_period): the larger of
+   m->impact_speed and the fastest approach present. */
+static double md__law_speed(const md_model *m)
+{
+    double vmax = 0;
+    int i, s, W = m->nCol;
+    const int rows = m->nBall && !m->needRebuild;
+    if (!rows) { /* no rows (or stale ones): twice the fastest element bounds any approach */
+        for (i = 0; i < m->mNum; i++) {
+            const double v2 = (double)m->mVX[i] * m->mVX[i] + (double)m->mVY[i] * m->mVY[i] + (double)m->mVZ[i] * m->mVZ[i];
+            if (v2 > vmax) vmax = v2;
+        }
+        vmax = 2 * sqrt(vmax);
+    } else
+        for (i = 0; i < m->mNum; i++)
+            for (s = 0; s < W; s++) {
+                const size_t a = (size_t)i * W + s;
+                const int j = m->nBall[a];
+                double dx, dy, dz, L, vx, vy, vz, vn, v2, gap;
+                if (j == m->aNum - 1) break; /* padding: the rest of the row */
+                if (j < i) continue;         /* each pair of actives once, from its lower id */
+                dx = m->aX[j] - m->aX[i]; dy = m->aY[j] - m->aY[i]; dz = m->aZ[j] - m->aZ[i];
+                L = sqrt(dx * dx + dy * dy + dz * dz);
+                if (!(L > 0)) continue;
+                vx = (j < m->mNum ? m->mVX[j] : 0) - m->mVX[i];
+                vy = (j < m->mNum ? m->mVY[j] : 0) - m->mVY[i];
+                vz = (j < m->mNum ? m->mVZ[j] : 0) - m->mVZ[i];
+                vn = -(vx * dx + vy * dy + vz * dz) / L; /* > 0: approaching */
+                v2 = vn > 0 ? vn * vn : 0;
+                gap = md__slot_gap(m, i, a);
+                if (gap < 0) { /* pressed: the speed of an impact that reaches this overlap */
+                    const double mi = m->mM[i], ms = j < m->mNum ? mi * m->mM[j] / (mi + m->mM[j]) : mi;
+                    const double U = 0.4 * -(double)md_hertz_force((md_real)gap, m->aR[i], m->aR[j], m->aKN[i],
+                                                                  m->aKN[j]) * -gap;
+                    if (ms > 0) v2 = vn * vn + 2 * U / ms;
+                }
+                if (v2 > vmax) vmax = v2;
+            }
+    if (rows) vmax = sqrt(vmax);
+    return m->impact_speed > vmax ? m->impact_speed : vmax;
+}
+
+/* does row i hold a bond? */
+static int md__has_bond(const md_model *m, int i)
+{
+    int s;
+    for (s = 0; m->bFilter && m->nBall && s < m->nCol; s++)
+        if (m->bFilter[(size_t)i * m->nCol + s]) return 1;
+    return 0;
+}
+
+/* element i's period under the contact law at speed v (Hertz) */
+static double md__law_period(const md_model *m, int i, double v)
+{
+    const double kn = m->aKN[i], ks = m->aKS[i], mass = m->mM[i];
+    double kN, kS;
+    int bonded;
+    if (m->contact_law == MD_LAW_LINEAR || (m->contact_law == MD_LAW_HERTZ && !(v > 0)) ||
+        (m->contact_law == MD_LAW_USER && !m->contact_stiffness))
+        return 2.0 * MD__PI * sqrt(2.0 * mass / sqrt(kn * kn + ks * ks));
+    bonded = md__has_bond(m, i);
+    if (m->contact_law == MD_LAW_HERTZ) {
+        const double R = m->aR[i], Es = 0.5 * kn / (MD__PI * R), Rs = 0.5 * R;
+        const double d = pow(15.0 * mass * v * v / (16.0 * Es * sqrt(Rs)), 0.4);
+        const double tc = 2.943275184324706 * d / v; /* 2 sqrt(pi) G(7/5) / G(9/10) d / v */
+        kN = 2.0 * mass * (MD__PI / tc) * (MD__PI / tc);
+        if (bonded && kN < kn) kN = kn;
+    } else {
+        md_real R = m->aR[i], k = m->aKN[i], K = (md_real)(0.5 * kn), X = 0, out = 0;
+        int b = 0;
+        md_contact_slots in;
+        in.n = 1; in.Xn = &X; in.Ri = &R; in.Rj = &R; in.kni = &k; in.knj = &k; in.Kn = &K; in.bonded = &b;
+        m->contact_stiffness(m->contact_user, &in, &out);
+        if (!(out > 0) || !isfinite((double)out)) return 2.0 * MD__PI * sqrt(2.0 * mass / sqrt(kn * kn + ks * ks));
+        kN = 2.0 * out;
+    }
+    kS = m->shear && (m->aMUp[i] > 0 || bonded) ? ks : 0;
+    return 2.0 * MD__PI * sqrt(2.0 * mass / sqrt(kN * kN + kS * kS));
+}
+
 MD_API double md_element_period(const md_model *m, int i)
 {
-    double kn, ks;
     if (!m || i < 0 || i >= m->mNum) return 0;
-    kn = m->aKN[i]; ks = m->aKS[i];
-    return 2.0 * MD__PI * sqrt(2.0 * m->mM[i] / sqrt(kn * kn + ks * ks));
+    return md__law_period(m, i, m->contact_law == MD_LAW_HERTZ ? md__law_speed(m) : 0);
 }
 
 MD_API double md_standard_dt(const md_model *m)
 {
-    double t = 0, p, e;
+    double t = 0, p, e, v;
     int i;
     if (!m) return 0;
+    v = m->contact_law == MD_LAW_HERTZ && m->impact_speed >= 0 && isfinite(m->impact_speed) ? md__law_speed(m) : 0;
     for (i = 0; i < m->mNum; i++) {
-        double ti = md_element_period(m, i);
+        double ti = md__law_period(m, i, v);
         if (ti > 0 && (t == 0 || ti < t)) t = ti;
     }
     if (!(t > 0)) return 0;
@@ -8380,8 +8640,8 @@ MD_API md_result md_history_write_csv(const md_history *h, const char *path)
    reader accepts), the full lengths are what this build writes; a reader
    takes the entries it knows and gives missing ones their md_model_init
    defaults, so neither the format version nor old files change */
-enum { MD__CK_MODL_INTS_V1 = 11, MD__CK_MODL_DBLS_V1 = 7, MD__CK_MODL_INTS = 17, MD__CK_MODL_DBLS = 15,
-       MD__CK_MAT_DBLS = 20, MD__CK_CRACK_BYTES = 44, MD__CK_MAX_CUTS = 32 };
+enum { MD__CK_MODL_INTS_V1 = 11, MD__CK_MODL_DBLS_V1 = 7, MD__CK_MODL_INTS = 17, MD__CK_MODL_DBLS = 16,
+       MD__CK_MAT_DBLS_V1 = 20, MD__CK_MAT_DBLS = 22, MD__CK_CRACK_BYTES = 44, MD__CK_MAX_CUTS = 32 };
 
 static void md__le(unsigned char *p, uint64_t v, int n)
 {
@@ -8512,9 +8772,10 @@ static void md__ckw_modl(md__buf *b, const md_model *m)
     for (k = 0; k < 6; k++) md__buf_le(b, md__dbits(m->domain[k]), 8); /* appended, like the integers */
     md__buf_le(b, md__dbits(m->dtCheckedValue), 8);
     md__buf_le(b, md__dbits(m->overlap_limit), 8); /* section 10 */
+    md__buf_le(b, md__dbits(m->impact_speed), 8);  /* section 10's Hertz time step */
 }
 
-/* MATS: name and the 20 numbers of each material */
+/* MATS: name and the 22 numbers of each material */
 static void md__ckw_mats(md__buf *b, const md_model *m)
 {
     int k;
@@ -8524,7 +8785,8 @@ static void md__ckw_mats(md__buf *b, const md_model *m)
         const md_material *t = &m->Mats[k];
         const double v[MD__CK_MAT_DBLS] = {t->E, t->nu, t->Tu, t->Cu, t->mui, t->rho, t->d,
             t->rate[0], t->rate[1], t->rate[2], t->rate[3], t->rate[4], t->rate[5],
-            t->kn, t->ks, t->xb, t->fb, t->fs0, t->mup, t->mass};
+            t->kn, t->ks, t->xb, t->fb, t->fs0, t->mup, t->mass,
+            (double)t->kind, (double)t->mass_rule}; /* appended: section 3's kind and mass rule */
         int q;
         md__buf_put(b, t->name, 32);
         for (q = 0; q < MD__CK_MAT_DBLS; q++) md__buf_le(b, md__dbits(v[q]), 8);
@@ -8726,6 +8988,7 @@ static int md__ck_modl(md__ckl *L, const unsigned char *p, uint64_t len)
     v[16] = MD_LAW_LINEAR;       /* contact law (section 8) */
     for (k = 0; k < MD__CK_MODL_DBLS; k++) dv[k] = 0;
     dv[14] = 0.25;               /* overlap limit (section 10) */
+    dv[15] = 0;                  /* impact speed (section 10): the fastest approach present */
     for (k = 0; k < MD__CK_MODL_INTS && (uint64_t)k < ni; k++) v[k] = md__unle(p + 4 + 8 * k, 8);
     for (k = 0; k < MD__CK_MODL_DBLS && (uint64_t)k < nd; k++) dv[k] = md__bitsd(md__unle(p + 8 + 8 * ni + 8 * k, 8));
     if (v[0] < 1 || v[0] > 0x7ffffff0u) return md__ck_bad(L, "aNum %llu out of range", (unsigned long long)v[0]);
@@ -8755,6 +9018,8 @@ static int md__ck_modl(md__ckl *L, const unsigned char *p, uint64_t len)
     t->contact_law = (int)v[16];
     t->overlap_limit = dv[14];
     if (!(t->overlap_limit >= 0)) return md__ck_bad(L, "MODL chunk: overlap limit out of range");
+    t->impact_speed = dv[15];
+    if (!(t->impact_speed >= 0) || !isfinite(t->impact_speed)) return md__ck_bad(L, "MODL chunk: impact speed out of range");
     /* the element and active arrays must all be in the rest of the file:
        a count larger than that is a lie, refused before any allocation */
     need = v[0] * md__table_bytes(f, md__a_fields(t, f));
@@ -8772,15 +9037,19 @@ static int md__ck_mats(md__ckl *L, const unsigned char *p, uint64_t len)
     uint64_t n, per, k, q;
     if (len < 8) return md__ck_bad(L, "MATS chunk too short");
     n = md__unle(p, 4); per = md__unle(p + 4, 4);
-    if (per < MD__CK_MAT_DBLS || per > 1000 || n > 0x7fffffff || len != 8 + n * (32 + 8 * per))
+    if (per < MD__CK_MAT_DBLS_V1 || per > 1000 || n > 0x7fffffff || len != 8 + n * (32 + 8 * per))
         return md__ck_bad(L, "MATS chunk: bad count or length");
     L->t.Mats = (md_material *)md__calloc((size_t)(n ? n : 1), sizeof(md_material));
     if (!L->t.Mats) return md__ck_nomem(L, "");
     for (k = 0; k < n; k++) {
         md_material *t = &L->t.Mats[k];
         const unsigned char *e = p + 8 + k * (32 + 8 * per);
-        double v[MD__CK_MAT_DBLS];
-        for (q = 0; q < MD__CK_MAT_DBLS; q++) v[q] = md__bitsd(md__unle(e + 32 + 8 * q, 8));
+        double v[MD__CK_MAT_DBLS] = {0}; /* an older file's materials: kind 0 (lattice), MatDEM's mass */
+        for (q = 0; q < MD__CK_MAT_DBLS && q < per; q++) v[q] = md__bitsd(md__unle(e + 32 + 8 * q, 8));
+        if (!(v[20] == MD_MATERIAL_LATTICE || v[20] == MD_MATERIAL_ELASTIC) ||
+            !(v[21] == MD_MASS_MATDEM || v[21] == MD_MASS_SPHERE))
+            return md__ck_bad(L, "MATS chunk: material %llu has an unknown kind or mass rule", (unsigned long long)k);
+        t->kind = (int)v[20]; t->mass_rule = (int)v[21];
         memcpy(t->name, e, 32);
         t->name[31] = 0; /* a hostile name cannot run past its bytes */
         t->E = v[0]; t->nu = v[1]; t->Tu = v[2]; t->Cu = v[3]; t->mui = v[4]; t->rho = v[5]; t->d = v[6];
