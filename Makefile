@@ -20,12 +20,12 @@ all: $(B)/test_matdem $(B)/test_alloc $(EXAMPLES) $(TOOLS)
 $(B):
 	mkdir -p $(B)
 
-$(B)/test_matdem: tests/test_matdem.c $(wildcard tests/t_*.c) tests/sink.h tests/fuzz_api.c tests/fuzz_common.h matdem.h | $(B)
+$(B)/test_matdem: tests/test_matdem.c $(wildcard tests/t_*.c) tests/sink.h tests/fuzz_api.c tests/fuzz_common.h tests/digest.h matdem.h | $(B)
 	$(CC) $(CFLAGS) $(OMP) -I. $< -o $@ $(LDLIBS)
 
 # the failing-allocator test: its own allocator, so its own program (no
 # OpenMP: the allocation count must not depend on the threads)
-$(B)/test_alloc: tests/test_alloc.c tests/sink.h matdem.h | $(B)
+$(B)/test_alloc: tests/test_alloc.c tests/sink.h tests/digest.h matdem.h | $(B)
 	$(CC) $(CFLAGS) -I. $< -o $@ $(LDLIBS)
 
 $(B)/%: examples/%.c matdem.h | $(B)

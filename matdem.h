@@ -4112,7 +4112,7 @@ static double md__law_energy(const md_model *m, int i, int j, double Kn, double 
    ========================================================================== */
 /* One law, md__law, gives the new state of a slot. Two kernels walk the
    neighbour matrix with it:
-   - the reference kernel (md__row_ref) takes every slot of every row, each
+   - the reference kernel (md__row_ref) takes every slot of every row (up to its padding), each
      row on its own: the plain reading of docs/model.md 3. Rows i and j compute
      their pair twice and get exact opposites, because every step of the law
      is even or odd under swapping i and j and IEEE rounding is symmetric
@@ -4204,7 +4204,7 @@ typedef struct md__hot {
     md_real *fX, *fY, *fZ; /* mAX..: the fast kernel's force sums, see md_step */
     unsigned char *rowEvent;
     md_real dSide;
-    int mNum, W;
+    int mNum, W, pad;      /* pad: the virtual element's id, which fills a row's tail */
     md__flags F;           /* the pass's sub-models (md__flags_of) */
     const struct md__hot *cold; /* the same values where out-of-line calls may take their address
                                    (a kernel's own copy must not escape: its stores would reload it) */
@@ -4229,7 +4229,7 @@ MD__INLINE md__hot md__hot_of(md_model *m)
     h.nFsX = m->nFsX; h.nFsY = m->nFsY; h.nFsZ = m->nFsZ;
     h.cFilter = m->cFilter; h.tFilter = m->tFilter; h.bFilter = m->bFilter; h.nBreak = m->nBreak;
     h.fX = m->mAX; h.fY = m->mAY; h.fZ = m->mAZ; h.rowEvent = m->rowEvent;
-    h.dSide = (md_real)m->dSide; h.mNum = m->mNum; h.W = m->nCol; h.keep_normal = 1;
+    h.dSide = (md_real)m->dSide; h.mNum = m->mNum; h.W = m->nCol; h.pad = m->aNum - 1; h.keep_normal = 1;
     h.F = md__flags_of(m);
     h.cold = NULL; /* set by the kernel that takes a copy */
     h.energy = m->track_energy; h.uniform = m->uniformK && m->aNum > 0;
@@ -4592,7 +4592,9 @@ static MD__NOINLINE void md__row_ref(const md__hot *hp, int i, md__row_acc *acc,
     int s;
     h.cold = hp;
     memset(acc, 0, sizeof *acc);
-    for (s = 0; s < h.W; s++) {
+    /* every slot up to the padding: the virtual element sits on the last
+       element (a law would see it overlap that element's row) */
+    for (s = 0; s < h.W && h.nBall[base + s] != h.pad; s++) {
         const size_t a = base + s;
         md__slot_new o;
         md__law(&h, &me, a, h.nBall[a] > i, 0, &o, acc, F);
@@ -4646,7 +4648,9 @@ MD__INLINE void md__row_pairs(const md__hot *h, int i, int k0, int k1, md__row_a
     const md__self me = md__self_of(h, i);
     /* a row summed after the barrier (not direct) reads all of its slots */
     const int normal = h->keep_normal || !md__direct(h, i, k0, k1);
-    const int s1 = h->nSpan ? h->nSpan[2 * (size_t)i + 1] : W; /* padding from s1 on: nothing to do */
+    /* padding from s1 on: nothing to do (the virtual element sits on the
+       last element, so a law would see it overlap that element's row) */
+    const int s1 = h->nSpan ? h->nSpan[2 * (size_t)i + 1] : md__lower_bound(h->nBall + base, W, h->pad);
     int s = md__own_first(h->nBall, h->nSpan, W, i);
     memset(acc, 0, sizeof *acc);
     acc->fx = h->fX[i]; acc->fy = h->fY[i]; acc->fz = h->fZ[i];
@@ -5248,7 +5252,7 @@ static md_result md__prime(md_model *m)
 
 /* md_step's stages, in order (each step of a call runs watch .. finish):
      check      md__step_args, md__step_ready: arguments, contact law, rows
-                (md__step_rows), dT, damping arrays, overlaps
+                (md__step_rows), dT, overlaps, damping arrays
      prime      md__prime: a(x0) after the model changed (else the uniform
                 stiffness test, md__uniform_k)
      position   md__position_pass: the first half of Verlet (after a call's
@@ -5283,8 +5287,8 @@ static md_result md__step_rows(md_model *m)
 }
 
 static md_result md__overlap_hook(md_model *m);
-/* the law's callback, rows, dT, damping (*damp: any active damped), the
-   overlap check */
+/* the law's callback, rows, dT, the overlap check, damping (*damp: any
+   active damped) */
 static md_result md__step_ready(md_model *m, int *damp)
 {
     md_result r;
@@ -5295,13 +5299,15 @@ static md_result md__step_ready(md_model *m, int *damp)
     if ((r = md__step_rows(m)) != MD_OK)
         return md__fail(m, r, "md_step: building nBall: %s%s", md_result_string(r),
                         r == MD_ERR_UNSTABLE ? " (an element is not finite)" : "");
-    /* the pure checks, the memory, then the checks that leave a record (the
-       overlap check is made once; a dT that passed is remembered) */
+    /* the checks, the memory, then the records of checks that passed (the
+       overlap check is made once, a dT that passed is remembered): so a
+       refusal changes nothing but the overlap check's own record */
     if (m->watchdog && (m->needPrime || m->dT != m->dtCheckedValue) && (r = md__check_dt(m, 0)) != MD_OK) return r;
+    if (m->overlapCheck && (r = md__overlap_hook(m)) != MD_OK) return r;
     for (*damp = 0, i = 0; i < m->mNum && !*damp; i++) *damp = m->mVis[i] != 0;
     if (*damp && !m->mVFX && (r = md__alloc_damping(m)) != MD_OK)
         return md__fail(m, r, "md_step: out of memory for the damping force arrays");
-    if (m->overlapCheck && (r = md__overlap_hook(m)) != MD_OK) return r;
+    m->overlapCheck = 0;
     if (m->watchdog && (m->needPrime || m->dT != m->dtCheckedValue)) (void)md__check_dt(m, 1);
     return MD_OK;
 }
@@ -5590,8 +5596,8 @@ static md_result md__overlap_hook(md_model *m)
     char msg[sizeof m->error];
     md_result r;
     r = md_check_overlaps(m, m->overlap_limit, NULL, NULL, NULL);
-    if (r == MD_OK || r == MD_ERR_STATE) m->overlapCheck = 0; /* reported once: a second md_step balances as asked */
-    if (r != MD_ERR_STATE) return r;
+    if (r != MD_ERR_STATE) return r; /* (passed: md__step_ready clears overlapCheck last) */
+    m->overlapCheck = 0; /* reported once: a second md_step balances as asked */
     memcpy(msg, m->error, sizeof msg);
     return md__fail(m, MD_ERR_STATE, "md_step: %s (md_step again runs anyway)", msg);
 }

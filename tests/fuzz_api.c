@@ -29,6 +29,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "fuzz_common.h"
+#include "digest.h"
 
 enum { FZ_MAX_OPS = 48, FZ_MAX_ELEMENTS = 600, FZ_MAX_STEPS = 4000, FZ_SECONDS = 10 };
 
@@ -48,6 +49,8 @@ typedef struct fz {
     char log[6000];
     size_t nlog;
     tf_sink before, after, x1, x2;
+    uint64_t before_digest;  /* td_digest before the call (for a model the loader refuses) */
+    int before_overlap;      /* overlapCheck before: the one record a refusal may change */
 } fz;
 
 static fz *fz_current;
@@ -144,15 +147,29 @@ static void fz_before(fz *F)
 {
     F->m.error[0] = 0;
     if (!fc_bytes(&F->m, &F->before)) fz_fail(F, "digest before the call: %s", F->m.error);
+    F->before_digest = td_digest(&F->m);
+    F->before_overlap = F->m.overlapCheck;
 }
 
 static int fz_same_as_before(fz *F)
 {
     if (!fc_bytes(&F->m, &F->after)) return 0;
     if (F->after.n == F->before.n && memcmp(F->after.p, F->before.p, F->after.n) == 0) return 1;
-    /* a refusal may have refreshed the neighbour matrix (manual, Errors) */
-    return fc_bytes_rebuilt(F->before.p, F->before.n, &F->x1) && fc_bytes_rebuilt(F->after.p, F->after.n, &F->x2) &&
-           F->x1.n == F->x2.n && memcmp(F->x1.p, F->x2.p, F->x1.n) == 0;
+    /* a refusal may have refreshed the neighbour matrix (manual, Errors):
+       the same after a rebuild of both; where the loader refuses the model
+       (a stopped one can be outside the bounds), the same by a digest blind
+       to the rows' layout */
+    if (fc_bytes_rebuilt(F->before.p, F->before.n, &F->x1) && fc_bytes_rebuilt(F->after.p, F->after.n, &F->x2))
+        return F->x1.n == F->x2.n && memcmp(F->x1.p, F->x2.p, F->x1.n) == 0;
+    if (!F->stopped) return 0;
+    {
+        const int now = F->m.overlapCheck;
+        uint64_t d;
+        F->m.overlapCheck = F->before_overlap;
+        d = td_digest(&F->m);
+        F->m.overlapCheck = now;
+        return d == F->before_digest;
+    }
 }
 
 static void fz_after(fz *F, const char *call, md_result r, int flags)

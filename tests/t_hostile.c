@@ -526,6 +526,39 @@ static void test_hostile_corpus(void)
 #endif
 }
 
+/* The virtual element sits on the last element. When that one is active,
+   its row's padding (the virtual's id) must never be taken for a pair. The
+   fast kernel on rows loaded from a checkpoint (no span table until the
+   next rebuild) did: with uniform stiffness the virtual pushed the last
+   element and the padding kept cFilter = 1 (the API fuzzer, seed
+   20261218). The reference rows read the padding too (a zero force, as
+   the virtual has no stiffness); now neither does. Actives only, so the
+   last element is active; stepped fresh, then after a load. */
+static void test_hostile_padding(void)
+{
+    md_model m, t;
+    tf_sink ck = {NULL, 0, 0};
+    int k;
+    TEST("hostile: a row's padding is never a pair (the virtual element sits on the last active)");
+    for (k = 0; k < 2; k++) {
+        th_model(&m, 3);
+        th_row(&m, 4, 0.0099, 0.0, MD_MODEL); /* touching, overlapping a little */
+        m.reference_kernel = k;
+        md_set_standard_dt(&m);
+        CHECK(md_step(&m, 1) == MD_OK, "%s", m.error);
+        th_ok(&m, k ? "reference kernel, first step" : "fast kernel, first step (after the prime)");
+        ck.n = 0;
+        CHECK(md_checkpoint_write(&m, tf_sink_write, &ck) == MD_OK, "save: %s", m.error);
+        md_model_init(&t, NULL);
+        CHECK(md_checkpoint_load_memory(&t, ck.p, ck.n) == MD_OK, "load: %s", t.error);
+        CHECK(md_step(&t, 3) == MD_OK, "%s", t.error);
+        th_ok(&t, k ? "reference kernel, loaded and stepped" : "fast kernel, loaded and stepped");
+        md_model_free(&t);
+        md_model_free(&m);
+    }
+    free(ck.p);
+}
+
 static void run_hostile_tests(void)
 {
     test_hostile_renumber();
@@ -539,5 +572,6 @@ static void run_hostile_tests(void)
     test_hostile_dense_roundtrip();
     test_hostile_pictures();
     test_hostile_builders();
+    test_hostile_padding();
     test_hostile_corpus();
 }

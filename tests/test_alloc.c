@@ -66,6 +66,16 @@ static void ta_free(void *p)
 #define MATDEM_IMPLEMENTATION
 #include "matdem.h"
 #include "sink.h"
+#include "digest.h"
+
+static uint64_t td_digest_no_cracks(md_model *m)
+{
+    uint64_t h;
+    td_with_cracks = 0;
+    h = td_digest(m);
+    td_with_cracks = 1;
+    return h;
+}
 
 static int g_pass, g_fail;
 static const char *g_what = "";
@@ -82,122 +92,6 @@ static const char *g_what = "";
         }                                                                       \
     } while (0)
 
-/* ---- a digest of what a model holds (64 bits, a word at a time) ---- */
-static void ta_h(uint64_t *h, const void *p, size_t n)
-{
-    const unsigned char *c = (const unsigned char *)p;
-    uint64_t w;
-    for (; n >= 8; n -= 8, c += 8) {
-        memcpy(&w, c, 8);
-        *h = (*h ^ w) * 0x9E3779B97F4A7C15ull;
-        *h ^= *h >> 29;
-    }
-    while (n--) { *h ^= *c++; *h *= 1099511628211ull; }
-}
-#define TA_H(h, v) ta_h(h, &(v), sizeof(v))
-
-static void ta_h_settings(uint64_t *h, const md_model *m)
-{
-    int k;
-    TA_H(h, m->aNum); TA_H(h, m->mNum); TA_H(h, m->dims); TA_H(h, m->shear); TA_H(h, m->track_energy);
-    TA_H(h, m->rebuild_every_step); TA_H(h, m->reference_kernel); TA_H(h, m->watchdog);
-    TA_H(h, m->domain_on); TA_H(h, m->contact_law); TA_H(h, m->overlapCheck); TA_H(h, m->needPrime);
-    TA_H(h, m->anyMoved); TA_H(h, m->dT); TA_H(h, m->dSide); TA_H(h, m->dSide_rate); TA_H(h, m->gravity);
-    TA_H(h, m->damping_rate); TA_H(h, m->overlap_limit); TA_H(h, m->step); TA_H(h, m->time);
-    TA_H(h, m->energy0); TA_H(h, m->dtChecked); TA_H(h, m->dtCheckedValue);
-    for (k = 0; k < 6; k++) TA_H(h, m->domain[k]);
-    TA_H(h, m->nMat);
-    for (k = 0; k < m->nMat; k++) {
-        const md_material *t = &m->Mats[k];
-        ta_h(h, t->name, strlen(t->name));
-        ta_h(h, &t->E, (size_t)((const char *)(&t->mass + 1) - (const char *)&t->E));
-    }
-}
-
-static int ta_with_cracks = 1; /* 0: the digest leaves the crack log out */
-
-static void ta_h_lists(uint64_t *h, const md_model *m)
-{
-    int64_t c;
-    int g;
-    if (ta_with_cracks) TA_H(h, m->nCrack);
-    for (c = 0; c < m->nCrack && ta_with_cracks; c++) {
-        const md_crack *k = &m->cracks[c];
-        TA_H(h, k->i); TA_H(h, k->j); TA_H(h, k->type); TA_H(h, k->step);
-        TA_H(h, k->x); TA_H(h, k->y); TA_H(h, k->z);
-    }
-    TA_H(h, m->nGroup);
-    for (g = 0; g < m->nGroup; g++) {
-        const md_group *p = &m->groups[g];
-        ta_h(h, p->name, strlen(p->name));
-        TA_H(h, p->n); TA_H(h, p->protect); TA_H(h, p->mat);
-        ta_h(h, p->ids, (size_t)p->n * sizeof(int));
-    }
-    TA_H(h, m->nForceCut);
-    for (g = 0; g < m->nForceCut; g++) {
-        const md_force_cut *p = &m->forceCuts[g];
-        TA_H(h, p->nA); TA_H(h, p->nB);
-        ta_h(h, p->a, (size_t)p->nA * sizeof(int));
-        ta_h(h, p->b, (size_t)p->nB * sizeof(int));
-    }
-}
-
-/* element and active arrays (aX0.. excluded: positions at the last rebuild),
-   then every slot that holds state, by pair (the row layout is rebuilt state) */
-static void ta_h_arrays(uint64_t *h, md_model *m)
-{
-    md__field f[MD__MAX_FIELDS];
-    int n, k, i, s;
-    n = md__a_fields(m, f);
-    for (k = 0; k < n; k++)
-        if (strcmp(f[k].name, "aX0") && strcmp(f[k].name, "aY0") && strcmp(f[k].name, "aZ0"))
-            ta_h(h, md__fget(f[k]), (size_t)m->aNum * f[k].size);
-    n = md__m_fields_opt(m, f, 1);
-    for (k = 0; k < n; k++) {
-        const void *p = md__fget(f[k]);
-        const int present = p != NULL;
-        TA_H(h, present);
-        if (p) ta_h(h, p, (size_t)m->mNum * f[k].size);
-    }
-    k = m->bFilter != NULL; TA_H(h, k);
-    k = m->nClump != NULL; TA_H(h, k);
-    if (!m->nBall) return;
-    for (i = 0; i < m->mNum; i++)
-        for (s = 0; s < m->nCol; s++) {
-            const size_t a = (size_t)i * m->nCol + s;
-            const int j = m->nBall[a];
-            const int bond = m->bFilter ? m->bFilter[a] : 0, brk = m->nBreak ? m->nBreak[a] : 0;
-            const md_real zero = 0, fs[3] = {m->nFsX ? m->nFsX[a] : zero, m->nFsY ? m->nFsY[a] : zero,
-                                            m->nFsZ ? m->nFsZ[a] : zero};
-            const md_real cl = m->nClump ? m->nClump[a] : zero;
-            if (j == m->aNum - 1) continue;
-            if (!m->cFilter[a] && !m->tFilter[a] && !bond && !brk && m->nFnX[a] == 0 && m->nFnY[a] == 0 &&
-                m->nFnZ[a] == 0 && fs[0] == 0 && fs[1] == 0 && fs[2] == 0 && cl == 0)
-                continue; /* an empty slot is the same as no slot */
-            TA_H(h, i); TA_H(h, j); TA_H(h, m->cFilter[a]); TA_H(h, m->tFilter[a]); TA_H(h, bond); TA_H(h, brk);
-            if (bond) TA_H(h, m->nBondRate[a]);
-            TA_H(h, m->nFnX[a]); TA_H(h, m->nFnY[a]); TA_H(h, m->nFnZ[a]);
-            ta_h(h, fs, sizeof fs); TA_H(h, cl);
-        }
-}
-
-static uint64_t ta_digest(md_model *m)
-{
-    uint64_t h = 1469598103934665603ull;
-    ta_h_settings(&h, m);
-    ta_h_lists(&h, m);
-    ta_h_arrays(&h, m);
-    return h;
-}
-
-static uint64_t ta_digest_no_cracks(md_model *m)
-{
-    uint64_t h;
-    ta_with_cracks = 0;
-    h = ta_digest(m);
-    ta_with_cracks = 1;
-    return h;
-}
 
 /* ---- the model's invariants ---- */
 static int ta_sorted_ids(const int *ids, int n, int lim)
@@ -320,7 +214,7 @@ static void ta_absorbed(const char *what)
    is then repeated without refusals */
 #define TRY(m, what, call)                                                        \
     do {                                                                          \
-        uint64_t d0_ = ta_fail_at ? ta_digest(m) : 0; /* armed: the call may fail */ \
+        uint64_t d0_ = ta_fail_at ? td_digest(m) : 0; /* armed: the call may fail */ \
         long ref0_ = ta_refused;                                                  \
         md_result r_;                                                             \
         g_what = (what);                                                          \
@@ -346,7 +240,7 @@ static void ta_after(md_model *m, md_result r, long ref0, uint64_t d0)
           refused ? "" : " without a refusal");
     if (r != MD_ERR_NOMEM || !refused) { R.bad = 1; return; }
     R.nomem++;
-    CHECK(ta_digest(m) == d0, "MD_ERR_NOMEM left the model changed (%s)", md_last_error(m));
+    CHECK(td_digest(m) == d0, "MD_ERR_NOMEM left the model changed (%s)", md_last_error(m));
     ta_invariants(m, "after MD_ERR_NOMEM");
 }
 
@@ -358,7 +252,7 @@ static void ta_step(md_model *m, int64_t n, const char *what)
     while (left > 0 && !R.bad) {
         const int64_t s0 = m->step;
         const long ref0 = ta_refused;
-        const uint64_t d0 = ta_fail_at ? ta_digest(m) : 0;
+        const uint64_t d0 = ta_fail_at ? td_digest(m) : 0;
         md_result r;
         R.ncalls++;
         r = md_step(m, left);
@@ -377,7 +271,7 @@ static void ta_step(md_model *m, int64_t n, const char *what)
             R.step_nomem = strstr(md_last_error(m), "crack log") ? 1 : strstr(md_last_error(m), "rebuilding") ? 2 : 3;
         CHECK(left >= 0, "md_step took more steps than asked");
         if (m->step == s0 && !strstr(md_last_error(m), "crack log"))
-            CHECK(ta_digest(m) == d0, "md_step refused before its first step but changed the model (%s)",
+            CHECK(td_digest(m) == d0, "md_step refused before its first step but changed the model (%s)",
                   md_last_error(m));
         ta_invariants(m, "md_step after MD_ERR_NOMEM");
     }
@@ -538,10 +432,10 @@ static void ta_output(md_model *m, md_model *m2, ta_out *out)
     double *val = (double *)malloc((size_t)m->aNum * sizeof(double));
     g_what = "md_checkpoint_write";
     TRY(m, "md_checkpoint_write", (ck.n = 0, md_checkpoint_write(m, tf_sink_write, &ck)));
-    out->saved = ta_digest(m);
+    out->saved = td_digest(m);
     ta_init(m2, NULL);
     TRY(m2, "md_checkpoint_load_memory", md_checkpoint_load_memory(m2, ck.p, ck.n));
-    out->loaded = ta_digest(m2);
+    out->loaded = td_digest(m2);
     TRY(m, "md_reference_take", md_reference_take(m, &ref));
     TRY(m, "md_field_values", md_field_values(m, MD_FIELD_SZZ, NULL, val));
     v.width = 200; v.height = 150; v.show_bonds = 1; v.show_cracks = 1; v.field = MD_FIELD_DISPLACEMENT;
@@ -570,8 +464,8 @@ static void ta_scenario(ta_out *out)
     if (!R.bad) ta_motion(&m, rock);
     if (!R.bad) ta_output(&m, &m2, out);
     if (!R.bad) { ta_invariants(&m, "at the end"); ta_invariants(&m2, "the loaded model"); }
-    out->final = ta_digest(&m);
-    out->final_nc = ta_digest_no_cracks(&m);
+    out->final = td_digest(&m);
+    out->final_nc = td_digest_no_cracks(&m);
     out->ncalls = R.ncalls;
     out->rebuilds = m.nRebuild; out->cracks = m.nCrack; out->bonds = md_bond_count(&m);
     out->mNum = m.mNum; out->aNum = m.aNum;
