@@ -3337,34 +3337,24 @@ static int md__level_box(md__level *L, const md_real *const P[3], const int *ids
     return whole ? 2 : 1;
 }
 
-/* Levels, cells and the sorted element list; then the count pass: cnt of
-   every active, and the reverse lists (candidates of smaller levels). */
-static md_result md__grid_build(md_model *m, md__grid *g)
+/* The grid is built in stages, each taking its memory (a failure returns
+   0 or MD_ERR_NOMEM; md__grid_build frees what was taken):
+   md__grid_levels   the level of each element and the order (by level, ids
+                     ascending within)
+   md__grid_boxes    each level's box, cell edge, grid box and hashed count
+   md__grid_cells    cells numbered level by level, each element's cell
+   md__grid_sort     elements by cell (ids ascending in each)
+   md__grid_count    the count pass (cnt) and the reverse lists */
+
+/* level of each element (kept in ecell for now): floor(log2(R / rmin) / 2),
+   from the exponents (R / rmin may not be a double); radii not > 0 count
+   as the smallest. Then the order and each level's place in it (c0, n);
+   *nmax: the largest level's count. 0 when out of memory. */
+static int md__grid_levels(const md_model *m, md__grid *g, double rmin, int *order, int *nmax)
 {
-    const int nE = m->aNum - 1;
-    const md_real *P[3];
-    int e, k, c, raw, nraw = 0, e0 = 0, *rawlev = NULL, *order = NULL, nmax = 0;
-    int64_t *tmp = NULL;
-    double rmin = 0, fmin;
-    size_t hs = 2, total, capCell = 1;
-    memset(g, 0, sizeof *g);
-    P[0] = m->aX; P[1] = m->aY; P[2] = m->aZ;
-    g->nE = nE;
-    for (e = 0; e < nE; e++) {
-        for (k = 0; k < 3; k++)
-            if (!isfinite(P[k][e])) return MD_ERR_UNSTABLE;
-        if (!isfinite(m->aR[e])) return MD_ERR_UNSTABLE;
-        if (m->aR[e] > 0 && (rmin == 0 || m->aR[e] < rmin)) rmin = m->aR[e];
-    }
-    if (nE == 0) return MD_OK;
-    fmin = frexp(rmin > 0 ? rmin : 1.0, &e0);
-    /* level of each element (kept in ecell for now): floor(log2(R / rmin) / 2),
-       from the exponents (R / rmin may not be a double); radii not > 0
-       count as the smallest */
-    g->ecell = (int *)md__alloc((size_t)nE, sizeof(int));
-    g->ids = (int *)md__alloc((size_t)nE, sizeof(int));
-    order = (int *)md__alloc((size_t)nE, sizeof(int));
-    if (!g->ecell || !g->ids || !order) goto nomem;
+    const int nE = g->nE;
+    int e, e0 = 0, k, raw, nraw = 0, *rawlev;
+    const double fmin = frexp(rmin > 0 ? rmin : 1.0, &e0);
     for (e = 0; e < nE; e++) {
         int ex = e0, oct = 0;
         if (m->aR[e] > rmin) {
@@ -3375,11 +3365,11 @@ static md_result md__grid_build(md_model *m, md__grid *g)
         if (oct / 2 + 1 > nraw) nraw = oct / 2 + 1;
     }
     rawlev = (int *)md__calloc((size_t)nraw + 1, sizeof(int));
-    if (!rawlev) goto nomem;
+    if (!rawlev) return 0;
     for (e = 0; e < nE; e++) rawlev[g->ecell[e] + 1]++;
     for (raw = 0; raw < nraw; raw++) if (rawlev[raw + 1]) g->nLev++;
     g->lev = (md__level *)md__calloc((size_t)g->nLev, sizeof(md__level));
-    if (!g->lev) goto nomem;
+    if (!g->lev) { md__free(rawlev); return 0; }
     /* order: elements by level, ascending ids within */
     for (raw = 0; raw < nraw; raw++) rawlev[raw + 1] += rawlev[raw];
     for (e = 0; e < nE; e++) order[rawlev[g->ecell[e]]++] = e;
@@ -3387,10 +3377,21 @@ static md_result md__grid_build(md_model *m, md__grid *g)
     rawlev[0] = 0;
     for (raw = 0, k = 0; raw < nraw; raw++) { /* c0: the level's first place in order, for now */
         const int n = rawlev[raw + 1] - rawlev[raw];
-        if (n) { g->lev[k].c0 = rawlev[raw]; g->lev[k].n = n; k++; if (n > nmax) nmax = n; }
+        if (n) { g->lev[k].c0 = rawlev[raw]; g->lev[k].n = n; k++; if (n > *nmax) *nmax = n; }
     }
-    md__free(rawlev); rawlev = NULL;
-    for (k = 0; k < g->nLev; k++) { /* box, cell edge, grid box and hashed cells of each level */
+    md__free(rawlev);
+    return 1;
+}
+
+/* box, cell edge, grid box and hashed cells of each level; *capCell: the
+   cells there can be. 0 when out of memory. */
+static int md__grid_boxes(const md_model *m, md__grid *g, const md_real *const P[3], const int *order, int nmax,
+                          size_t *capCell)
+{
+    int64_t *tmp = NULL;
+    int k;
+    *capCell = 1;
+    for (k = 0; k < g->nLev; k++) {
         md__level *L = &g->lev[k];
         double rmax = 0, h;
         int q, d;
@@ -3408,8 +3409,8 @@ static md_result md__grid_build(md_model *m, md__grid *g)
         if (!(h < 1e300)) h = 1e300;
         L->h = h;
         for (d = 0; d < 3; d++) { L->blo[d] = L->olo[d] = 1; L->bhi[d] = L->ohi[d] = 0; } /* empty */
-        if (L->n <= MD__FEW_ELEMENTS) { L->one = 1; capCell += 1; continue; }
-        if ((q = md__level_box(L, P, order + L->c0, L->n, &tmp, nmax)) == 0) goto nomem;
+        if (L->n <= MD__FEW_ELEMENTS) { L->one = 1; *capCell += 1; continue; }
+        if ((q = md__level_box(L, P, order + L->c0, L->n, &tmp, nmax)) == 0) return 0;
         for (q = q == 2 ? L->c0 + L->n : L->c0; q < L->c0 + L->n; q++) {
             /* the hashed ones (none if the grid is the whole box): their box and count (cells <= elements) */
             int64_t v[3];
@@ -3423,17 +3424,49 @@ static md_result md__grid_build(md_model *m, md__grid *g)
         }
         L->k0 = g->nKey;
         g->nKey += L->nh;
-        capCell += (size_t)L->ng + (size_t)L->nh;
+        *capCell += (size_t)L->ng + (size_t)L->nh;
     }
-    /* cells, numbered level by level: the grid's, then the hashed ones */
+    md__free(tmp);
+    return 1;
+}
+
+/* the cell of an element of level k outside its grid box: found in the
+   hash, or a new one */
+static int md__grid_hashed_cell(md__grid *g, int k, int64_t x, int64_t y, int64_t z, int *nk)
+{
+    size_t s = md__cell_hash(k, x, y, z) & g->hmask;
+    for (;;) {
+        const int64_t *key;
+        int c = g->hash[s];
+        if (c < 0) { /* a new cell */
+            int64_t *w = g->ckey + 3 * (size_t)(g->lev[k].k0 + (*nk)++);
+            c = g->nCell++;
+            g->hash[s] = c;
+            g->clev[c] = k;
+            w[0] = x; w[1] = y; w[2] = z;
+            return c;
+        }
+        key = md__cell_key(g, c);
+        if (key[0] == x && key[1] == y && key[2] == z && g->clev[c] == k) return c;
+        s = (s + 1) & g->hmask;
+    }
+}
+
+/* cells, numbered level by level (the grid's, then the hashed ones), and
+   each element's cell in ecell, its count in cstart[cell + 1]. 0 when out
+   of memory. */
+static int md__grid_cells(md__grid *g, const md_real *const P[3], const int *order, size_t capCell)
+{
+    size_t hs = 2;
+    int k, c;
     g->clev = (int *)md__alloc(capCell, sizeof(int));
     g->cstart = (int *)md__calloc(capCell + 1, sizeof(int));
-    if (!g->clev || !g->cstart) goto nomem;
+    if (!g->clev || !g->cstart) return 0;
     if (g->nKey > 0) {
         while (hs < 2 * (size_t)g->nKey) hs *= 2;
         g->hash = (int *)md__alloc(hs, sizeof(int));
         g->ckey = (int64_t *)md__alloc(3 * (size_t)g->nKey, sizeof(int64_t));
-        if (!g->hash || !g->ckey) goto nomem;
+        if (!g->hash || !g->ckey) return 0;
         g->hmask = hs - 1;
         for (k = 0; k < (int)hs; k++) g->hash[k] = -1;
     }
@@ -3453,44 +3486,37 @@ static md_result md__grid_build(md_model *m, md__grid *g)
         for (q = q0; q < q0 + L->n; q++) {
             const int i = order[q];
             const int64_t x = md__cell_of(P[0][i], L->h), y = md__cell_of(P[1][i], L->h), z = md__cell_of(P[2][i], L->h);
-            if (md__in_box(L->blo, L->bhi, x, y, z)) c = md__cell_at(g, k, x, y, z);
-            else {
-                size_t s = md__cell_hash(k, x, y, z) & g->hmask;
-                for (;;) {
-                    const int64_t *key;
-                    c = g->hash[s];
-                    if (c < 0) { /* a new cell */
-                        int64_t *w = g->ckey + 3 * (size_t)(L->k0 + nk++);
-                        c = g->nCell++;
-                        g->hash[s] = c;
-                        g->clev[c] = k;
-                        w[0] = x; w[1] = y; w[2] = z;
-                        break;
-                    }
-                    key = md__cell_key(g, c);
-                    if (key[0] == x && key[1] == y && key[2] == z && g->clev[c] == k) break;
-                    s = (s + 1) & g->hmask;
-                }
-            }
+            c = md__in_box(L->blo, L->bhi, x, y, z) ? md__cell_at(g, k, x, y, z) : md__grid_hashed_cell(g, k, x, y, z, &nk);
             g->ecell[i] = c;
             g->cstart[c + 1]++;
         }
         L->nh = nk;
     }
-    md__free(tmp); tmp = NULL;
-    /* elements by cell: a counting sort over order keeps ids ascending */
+    return 1;
+}
+
+/* elements by cell: a counting sort over order keeps ids ascending */
+static void md__grid_sort(md__grid *g, const int *order)
+{
+    int c, k;
     for (c = 0; c < g->nCell; c++) g->cstart[c + 1] += g->cstart[c];
-    for (k = 0; k < nE; k++) { e = order[k]; g->ids[g->cstart[g->ecell[e]]++] = e; }
+    for (k = 0; k < g->nE; k++) { const int e = order[k]; g->ids[g->cstart[g->ecell[e]]++] = e; }
     for (c = g->nCell; c > 0; c--) g->cstart[c] = g->cstart[c - 1]; /* cstart[c] ended cell c */
     g->cstart[0] = 0;
-    md__free(order); order = NULL;
-    /* the count pass */
+}
+
+/* the count pass: cnt of every active, and the reverse lists (candidates
+   of smaller levels), counted in rfill, then filled. 0 when out of memory. */
+static int md__grid_count(md_model *m, md__grid *g)
+{
+    size_t total;
+    int c, k;
     g->cnt = (int *)md__alloc((size_t)m->mNum, sizeof(int));
-    if (!g->cnt) goto nomem;
+    if (!g->cnt) return 0;
     if (g->nLev > 1) {
         g->rfill = (int *)md__calloc((size_t)m->mNum, sizeof(int));
         g->rstart = (size_t *)md__alloc((size_t)m->mNum + 1, sizeof(size_t));
-        if (!g->rfill || !g->rstart) goto nomem;
+        if (!g->rfill || !g->rstart) return 0;
     }
 #ifdef _OPENMP
 #pragma omp parallel for schedule(dynamic, 16) if (m->mNum >= MD__OMP_MIN_ROWS)
@@ -3505,26 +3531,52 @@ static md_result md__grid_build(md_model *m, md__grid *g)
             if (i < m->mNum) g->cnt[i] = n;
         }
     }
-    /* the reverse lists: counted in rfill, now filled */
-    if (g->nLev == 1) return MD_OK;
+    if (g->nLev == 1) return 1;
     for (k = 0, total = 0; k < m->mNum; k++) { g->rstart[k] = total; total += (size_t)g->rfill[k]; g->rfill[k] = 0; }
     g->rstart[m->mNum] = total;
-    if (total > 0) {
-        g->rids = (int *)md__alloc(total, sizeof(int));
-        if (!g->rids) goto nomem;
+    if (total == 0) return 1;
+    g->rids = (int *)md__alloc(total, sizeof(int));
+    if (!g->rids) return 0;
 #ifdef _OPENMP
 #pragma omp parallel for schedule(dynamic, 16) if (m->mNum >= MD__OMP_MIN_ROWS)
 #endif
-        for (c = 0; c < g->nCell; c++) {
-            int q;
-            if (g->clev[c] + 1 >= g->nLev) continue; /* the largest level finds no reverse pair */
-            for (q = g->cstart[c]; q < g->cstart[c + 1]; q++)
-                (void)md__search(m, g, g->ids[q], c, NULL, 0, NULL, 0, MD__REV_FILL);
-        }
+    for (c = 0; c < g->nCell; c++) {
+        int q;
+        if (g->clev[c] + 1 >= g->nLev) continue; /* the largest level finds no reverse pair */
+        for (q = g->cstart[c]; q < g->cstart[c + 1]; q++)
+            (void)md__search(m, g, g->ids[q], c, NULL, 0, NULL, 0, MD__REV_FILL);
     }
-    return MD_OK;
-nomem:
-    md__free(order); md__free(rawlev); md__free(tmp);
+    return 1;
+}
+
+/* Levels, cells and the sorted element list; then the count pass: cnt of
+   every active, and the reverse lists (candidates of smaller levels). An
+   element not finite: MD_ERR_UNSTABLE, nothing taken. */
+static md_result md__grid_build(md_model *m, md__grid *g)
+{
+    const int nE = m->aNum - 1;
+    const md_real *P[3];
+    int e, k, *order = NULL, nmax = 0, ok;
+    double rmin = 0;
+    size_t capCell = 1;
+    memset(g, 0, sizeof *g);
+    P[0] = m->aX; P[1] = m->aY; P[2] = m->aZ;
+    g->nE = nE;
+    for (e = 0; e < nE; e++) {
+        for (k = 0; k < 3; k++)
+            if (!isfinite(P[k][e])) return MD_ERR_UNSTABLE;
+        if (!isfinite(m->aR[e])) return MD_ERR_UNSTABLE;
+        if (m->aR[e] > 0 && (rmin == 0 || m->aR[e] < rmin)) rmin = m->aR[e];
+    }
+    if (nE == 0) return MD_OK;
+    g->ecell = (int *)md__alloc((size_t)nE, sizeof(int));
+    g->ids = (int *)md__alloc((size_t)nE, sizeof(int));
+    order = (int *)md__alloc((size_t)nE, sizeof(int));
+    ok = g->ecell && g->ids && order && md__grid_levels(m, g, rmin, order, &nmax) &&
+         md__grid_boxes(m, g, P, order, nmax, &capCell) && md__grid_cells(g, P, order, capCell);
+    if (ok) md__grid_sort(g, order);
+    md__free(order);
+    if (ok && md__grid_count(m, g)) return MD_OK;
     md__grid_free(g);
     return MD_ERR_NOMEM;
 }
