@@ -708,7 +708,9 @@ MD_API md_result md_remove_fix_id(md_model *m, char direction, int n, const int 
    the work done against contact and body forces is booked as external work.
    After the model changed it first computes the forces at the present
    positions (as md_step would); if the crack log cannot grow there, those
-   cracks are lost and it returns MD_ERR_NOMEM before moving anything. */
+   cracks are lost and it returns MD_ERR_NOMEM before moving anything; if a
+   force is not finite (watchdog on) it returns MD_ERR_UNSTABLE, the forces
+   computed and nothing moved. */
 MD_API md_result md_move_elements(md_model *m, int n, const int *ids,
                                   const md_real *dx, const md_real *dy, const md_real *dz);
 /* damping: mVis = vRate * 2 sqrt(m sqrt(kn^2 + ks^2)) for every active element */
@@ -913,7 +915,8 @@ typedef struct md_energies {
     double scale;                 /* energy0 + heat + |work| + |gravity| (J) */
 } md_energies;
 
-/* zero heats, work and gravity energy; energy0 = kinetic + elastic now */
+/* zero heats, work and gravity energy; energy0 = kinetic + elastic now
+   (refused, MD_ERR_UNSTABLE, where that is not finite) */
 MD_API md_result md_energy_reset(md_model *m);
 MD_API md_result md_energy(const md_model *m, md_energies *e);
 
@@ -2924,6 +2927,10 @@ MD_API md_result md_move_elements(md_model *m, int n, const int *ids,
         md_result r = md__ensure_rows(m);
         if (r != MD_OK) return md__fail(m, r, "md_move_elements: out of memory building nBall");
         if ((r = md__prime(m)) != MD_OK) return r;
+        for (e = 0; e < m->mNum && m->watchdog; e++) /* as md_step's watchdog would stop */
+            if (!isfinite(m->mAX[e]) || !isfinite(m->mAY[e]) || !isfinite(m->mAZ[e]))
+                return md__fail(m, MD_ERR_UNSTABLE, "md_move_elements: the force on element %d at the present "
+                                "positions is not finite (a contact law or a value overflows); nothing moved", e);
     }
     for (e = 0; e < n; e++) {
         /* book the displacement the position really made: with float
@@ -5697,11 +5704,14 @@ MD_API md_result md_energy_reset(md_model *m)
     if (!m) return MD_ERR_ARG;
     if (!m->track_energy)
         return md__fail(m, MD_ERR_STATE, "md_energy_reset: the model was made with track_energy = 0");
+    md__energy_terms(m, &k, &e);
+    if (!isfinite(k + e))
+        return md__fail(m, MD_ERR_UNSTABLE, "md_energy_reset: the mechanical energy is not finite (kinetic %g J, "
+                        "elastic %g J): a velocity, stiffness or overlap overflows", k, e);
     for (i = 0; i < m->mNum; i++) {
         for (h = 0; h < MD_HEAT_COUNT; h++) m->mHeat[h][i] = 0;
         m->mWork[i] = m->mEgrav[i] = 0;
     }
-    md__energy_terms(m, &k, &e);
     m->energy0 = k + e;
     return MD_OK;
 }

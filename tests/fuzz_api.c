@@ -82,6 +82,12 @@ static void fz_fail(fz *F, const char *fmt, ...)
     va_end(ap);
 #ifndef FUZZ_API_NO_ENTRY
     fprintf(stderr, "fuzz_api: %s\ncalls:\n%s", F->why, F->log);
+#ifdef FUZZ_API_MAIN /* the stand-alone driver keeps the input (libFuzzer does its own) */
+    {
+        FILE *f = fopen("fuzz_api_failed.bin", "wb");
+        if (f) { fwrite(F->p, 1, F->n, f); fclose(f); fprintf(stderr, "input kept in fuzz_api_failed.bin\n"); }
+    }
+#endif
     abort();
 #endif
 }
@@ -329,7 +335,7 @@ static void op_move(fz *F)
     fz_log(F, "md_move_elements(n %d, d0 %g %g %g)", n, n ? (double)d[0][0] : 0, n ? (double)d[1][0] : 0, n ? (double)d[2][0] : 0);
     fz_before(F);
     r = md_move_elements(&F->m, n, ids, d[0], d[1], d[2]);
-    fz_after(F, "md_move_elements", r, 0);
+    fz_after(F, "md_move_elements", r, FZ_STEPS); /* its prime may stop as md_step does (forces not finite) */
 }
 
 static void op_settings(fz *F)

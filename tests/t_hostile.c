@@ -559,6 +559,39 @@ static void test_hostile_padding(void)
     free(ck.p);
 }
 
+/* Forces and energies that overflow (API fuzzer, seeds 1 and 3): a user law
+   with a huge coefficient gives an infinite force, which md_move_elements'
+   prime reported nowhere (accelerations inf, elements moved); a huge
+   velocity made md_energy_reset store an infinite energy0, which the
+   loader then refused. Now md_move_elements stops with MD_ERR_UNSTABLE
+   before moving anything, and md_energy_reset refuses, changing nothing. */
+static void test_hostile_overflow(void)
+{
+    md_model m;
+    md_power_law law = {1.7e308, 1.5};
+    const int id[1] = {0};
+    const md_real d[1] = {1e-6}, z[1] = {0};
+    md_real x0;
+    tf_sink ck = {NULL, 0, 0};
+    TEST("hostile: an infinite contact force stops md_move_elements, an infinite energy is not a reference");
+    th_model(&m, 3);
+    th_row(&m, 2, 0.0095, 0.0, MD_MODEL); /* overlapping by 0.5 mm */
+    md_set_contact_law(&m, MD_LAW_USER, md_power_law_fn, &law);
+    x0 = m.aX[0];
+    CHECK(md_move_elements(&m, 1, id, d, z, z) == MD_ERR_UNSTABLE && strstr(m.error, "not finite") && m.aX[0] == x0,
+          "a force of 1.7e308 x (5e-4)^1.5: %s", m.error);
+    md_model_free(&m);
+    th_model(&m, 3);
+    th_row(&m, 2, 0.02, 0.0, MD_MODEL);
+    md_energy_reset(&m);
+    m.mVX[1] = (md_real)1e200;
+    th_snap(&m, &ck);
+    CHECK(md_energy_reset(&m) == MD_ERR_UNSTABLE && th_same(&m, &ck) && isfinite(m.energy0),
+          "kinetic energy of 1e200 m/s refused, nothing changed: %s", m.error);
+    md_model_free(&m);
+    free(ck.p);
+}
+
 static void run_hostile_tests(void)
 {
     test_hostile_renumber();
@@ -573,5 +606,6 @@ static void run_hostile_tests(void)
     test_hostile_pictures();
     test_hostile_builders();
     test_hostile_padding();
+    test_hostile_overflow();
     test_hostile_corpus();
 }
