@@ -58,8 +58,13 @@
    Errors: every call that can fail returns md_result (MD_OK = 0). On failure
      the model is unchanged and md_last_error(m) says what was wrong and where;
      an optional log callback (m->log) hears the same message. The library
-     never prints, aborts or exits on its own. All or nothing holds for a
-     failed allocation too (MD_ERR_NOMEM): every allocation is taken before
+     never prints, aborts or exits on its own. Calls that only read take a
+     const model; the reads that can fail with a message (field values,
+     pictures, files, checkpoints) take a plain one, as the message is
+     written into m->error. A model md_model_init did not make (zeroed) or
+     that md_model_free emptied is refused by every call (reads return 0 or
+     nothing); md_model_free may be called again. All or nothing holds for
+     a failed allocation too (MD_ERR_NOMEM): every allocation is taken before
      anything changes (tests/test_alloc.c refuses each one in turn). Where
      memory is optional the call succeeds without it (a narrower row width
      that cannot give memory back, a rebuild that can wait for the next call
@@ -67,7 +72,7 @@
      above the stable limit is refused at every md_step).
      The one thing a refusal may have done is refresh the neighbour matrix,
      as md_set_nearby_ball does (nBall, nCol, the slots' order and padding,
-     nMirror, nSpan, aX0..aZ0): md_step, md_balance_standard, md_history_run,
+     the private mirror tables, aX0..aZ0): md_step, md_balance_standard, md_history_run,
      md_check_overlaps and the calls that bond or unbond build it before they
      can look at pairs. A rebuild keeps every pair's state and changes no
      result (the same bits as rebuilding every step, tests/t_kernel.c).
@@ -126,8 +131,8 @@
      mAX..mAZ (used as a force sum inside md_step), which receives its slots
      in slot order, or, for rows next to another thread's block, goes to the
      mirror slot and is summed after a barrier. A finished row starts its
-     next step at once. Mirror slots (nMirror says where) are all written
-     before md_step returns, so between calls both rows hold each pair. The
+     next step at once. Mirror slots (a private table says where) are all
+     written before md_step returns, so between calls both rows hold each pair. The
      reference kernel (m->reference_kernel = 1) computes every slot of every
      row on its own. Both apply one law with the same operations, so they
      give the same bits; so do 1 and N threads, and rebuilding nBall every
@@ -277,8 +282,9 @@
        first contact are right from the first step.
      - the watchdog (m->watchdog, on by default; section 10): md_step refuses a
        dT above T_min / 12.5 (4 x the unrounded standard step, MatDEM's own
-       limit; T of the contact law, checked again every 1000 steps), and stops with MD_ERR_UNSTABLE naming the element when one is
-       no longer finite, moves more than dSide / 2 in one step (contacts could
+       limit; T of the contact law, checked again every 1000 steps), and
+       stops with MD_ERR_UNSTABLE naming the element when one is no longer
+       finite, moves more than dSide / 2 in one step (contacts could
        be missed), or leaves the domain set by md_set_domain.
      - big overlaps: the first md_step after md_add_elements checks non-clump
        pairs; an overlap above overlap_limit (0.25) of the smaller radius makes
@@ -528,6 +534,7 @@ enum { MD_HEAT_VISCOUS, MD_HEAT_TENSILE, MD_HEAT_SHEAR, MD_HEAT_FRICTION,
 typedef struct md_contact_slots md_contact_slots;
 typedef void (*md_contact_fn)(void *user, const md_contact_slots *in, md_real *Fn);
 
+struct md__state; /* private: defined with the implementation */
 typedef struct md_model {
     /* counts */
     int aNum;            /* all elements, virtual included */
@@ -569,12 +576,6 @@ typedef struct md_model {
     md_real *nFnX, *nFnY, *nFnZ;/* normal force on the row element, N */
     md_real *nFsX, *nFsY, *nFsZ;/* shear force on the row element (history) */
     md_real *nClump;            /* initial overlap of clump pairs (NULL) */
-    unsigned char *nMirror;     /* slot of the row element in the neighbour's
-                                   row (actives only; NULL if nCol > 255);
-                                   derived, refreshed by every rebuild */
-    unsigned char *nSpan;       /* per active, 2 bytes: row i's first slot with
-                                   j > i, and its first padding slot (NULL
-                                   with nMirror); derived like nMirror */
     /* settings */
     double dT;                  /* time step, s (rw) */
     double dSide;               /* neighbour search margin, m (rw; md_add_elements
@@ -594,8 +595,6 @@ typedef struct md_model {
                                    domain (md_set_domain) */
     int domain_on;
     double domain[6];           /* lo x y z, hi x y z, m */
-    int64_t dtChecked;          /* step and dT of the last dT check */
-    double dtCheckedValue;
     /* contact law and clump checks (sections 8, 15) */
     int contact_law;            /* MD_LAW_LINEAR (default), _HERTZ, _USER */
     md_contact_fn contact_fn;   /* the user law (MD_LAW_USER) */
@@ -604,7 +603,6 @@ typedef struct md_model {
     double impact_speed;        /* m/s (rw): the fastest approach expected, for the
                                    Hertz time step (0: the largest present) */
     double overlap_limit;       /* overlap / smaller radius flagged (0.25) */
-    int overlapCheck;           /* internal: elements added since the check */
     /* time */
     int64_t step;               /* steps taken */
     double time;                /* simulated time, s */
@@ -613,7 +611,7 @@ typedef struct md_model {
     int nMat;
     /* crack log */
     md_crack *cracks;
-    int64_t nCrack, capCrack;
+    int64_t nCrack;
     /* energy reference (md_energy_reset) */
     double energy0;             /* mechanical energy at reset, J */
     /* messages */
@@ -622,17 +620,16 @@ typedef struct md_model {
     char error[256];
     /* groups (section 13): MatDEM d.GROUP; the per-element id is groupId */
     struct md_group *groups;    /* nGroup named id lists, in the order added */
-    int nGroup, capGroup;
+    int nGroup;
     struct md_force_cut *forceCuts; /* md_remove_group_force: pairs of sets */
     int nForceCut;
-    /* internal (md__): capacities, scratch (the neighbour search keeps no
-       arrays between rebuilds, section 6) */
-    int capA, capM, capCol;
-    int needRebuild, needPrime, anyMoved, nRebuild;
-    int uniformK;               /* every element has the same aKN, aKS, aMUp bits (md_step) */
-    unsigned char *rowScratch;
-    size_t capScratch;
-    unsigned char *rowEvent;
+    int nRebuild;               /* neighbour-matrix builds so far */
+    unsigned char *rowEvent;    /* internal, per active: its row is in a crack
+                                   this step (saved by checkpoints) */
+    /* private (md__): capacities, flags, scratch and the mirror tables;
+       made by md_model_init, freed by md_model_free. Copy a model only
+       with md_checkpoint_write and a load, never by assignment. */
+    struct md__state *in;
 } md_model;
 
 /* desc may be NULL for md_default_model_desc() */
@@ -1985,6 +1982,30 @@ MD_API md_result md_material_init_elastic(md_material *mat, const char *name, do
 /* ==========================================================================
    4. The model: arrays, description, life cycle
    ========================================================================== */
+/* The model's private state (m->in): what md_model does not show users.
+   Capacities of the tables (capA elements, capM actives, capCrack,
+   capGroup), the flags md_step reads (needRebuild, needPrime, anyMoved,
+   uniformK: every element has the same aKN, aKS, aMUp bits), the records
+   of its once-only checks (overlapCheck: elements added since the overlap
+   check; dtChecked, dtCheckedValue: step and dT of the last dT check that
+   passed), the rebuild's scratch (rowScratch, capScratch bytes), and the
+   mirror tables the fast kernel reads, derived from nBall by every rebuild
+   (nMirror: per slot of an active pair, the slot of the row element in the
+   neighbour's row; nSpan: per active, 2 bytes, row i's first slot with
+   j > i and its first padding slot; both NULL while nCol > 255). */
+struct md__state {
+    int capA, capM, capCol;
+    int64_t capCrack;
+    int capGroup;
+    int needRebuild, needPrime, anyMoved, uniformK;
+    int overlapCheck;
+    int64_t dtChecked;
+    double dtCheckedValue;
+    unsigned char *rowScratch;
+    size_t capScratch;
+    unsigned char *nMirror, *nSpan;
+};
+
 /* the group table (the model holds it; group operations are in section 13):
    storage, renumbering and the force cuts the neighbour search reads */
 static int md__cmp_int(const void *a, const void *b)
@@ -2021,7 +2042,8 @@ static void md__groups_free(md_model *m)
     for (g = 0; g < m->nForceCut; g++) { md__free(m->forceCuts[g].a); md__free(m->forceCuts[g].b); }
     md__free(m->groups); md__free(m->forceCuts);
     m->groups = NULL; m->forceCuts = NULL;
-    m->nGroup = m->capGroup = m->nForceCut = 0;
+    m->nGroup = m->nForceCut = 0;
+    if (m->in) m->in->capGroup = 0;
 }
 
 /* map a sorted id list through old2new in place (deleted ids leave it); a
@@ -2169,12 +2191,12 @@ static md_result md__reserve_a(md_model *m, int need)
     md__field f[MD__MAX_FIELDS];
     int n, cap;
     md_result r;
-    if (need <= m->capA) return MD_OK;
-    cap = md__grow_cap(m->capA, need);
+    if (need <= m->in->capA) return MD_OK;
+    cap = md__grow_cap(m->in->capA, need);
     n = md__a_fields(m, f);
     r = md__grow_fields(f, n, (size_t)cap);
     if (r != MD_OK) return r;
-    m->capA = cap;
+    m->in->capA = cap;
     return MD_OK;
 }
 
@@ -2184,13 +2206,13 @@ static md_result md__reserve_m(md_model *m, int need)
     md__field f[MD__MAX_FIELDS];
     int n, cap;
     md_result r;
-    if (need <= m->capM) return MD_OK;
-    cap = md__grow_cap(m->capM, need);
+    if (need <= m->in->capM) return MD_OK;
+    cap = md__grow_cap(m->in->capM, need);
     n = md__m_fields(m, f);
     if ((r = md__grow_fields(f, n, (size_t)cap)) != MD_OK) return r;
     n = md__slot_fields(m, f, 0);
     if ((r = md__grow_fields(f, n, (size_t)cap * m->nCol)) != MD_OK) return r;
-    m->capM = cap;
+    m->in->capM = cap;
     return MD_OK;
 }
 
@@ -2239,6 +2261,8 @@ MD_API md_result md_model_init(md_model *m, const md_model_desc *desc)
     memset(m, 0, sizeof *m);
     m->log = d.log;
     m->log_user = d.log_user;
+    if (!(m->in = (struct md__state *)md__calloc(1, sizeof *m->in)))
+        return md__fail(m, MD_ERR_NOMEM, "md_model_init: out of memory");
     if (d.dims != 2 && d.dims != 3)
         return md__fail(m, MD_ERR_ARG, "md_model_init: dims must be 2 or 3, got %d", d.dims);
     if (!(d.gravity >= 0) || !(d.damping_rate >= 0) || !(d.dSide_rate > 0) || !isfinite(d.gravity) ||
@@ -2264,16 +2288,16 @@ MD_API md_result md_model_init(md_model *m, const md_model_desc *desc)
         md_model_free(m);
         return md__fail(m, MD_ERR_NOMEM, "md_model_init: out of memory");
     }
-    m->capA = 16;
+    m->in->capA = 16;
     n = md__m_fields(m, f);
     if (md__alloc_fields(f, n, 16) != MD_OK) {
         md_model_free(m);
         return md__fail(m, MD_ERR_NOMEM, "md_model_init: out of memory");
     }
-    m->capM = 16;
+    m->in->capM = 16;
     md__update_virtual(m);
-    m->needRebuild = 1;
-    m->needPrime = 1;
+    m->in->needRebuild = 1;
+    m->in->needPrime = 1;
     return MD_OK;
 }
 
@@ -2287,8 +2311,9 @@ MD_API void md_model_free(md_model *m)
     n = md__m_fields(m, f); md__free_fields(f, n);
     n = md__slot_fields(m, f, 1); md__free_fields(f, n);
     md__free(m->Mats); md__free(m->cracks);
-    md__free(m->rowScratch); md__free(m->nMirror); md__free(m->nSpan);
     md__groups_free(m);
+    if (m->in) { md__free(m->in->rowScratch); md__free(m->in->nMirror); md__free(m->in->nSpan); }
+    md__free(m->in);
     {
         md_log_fn log = m->log;
         void *user = m->log_user;
@@ -2304,16 +2329,16 @@ MD_API size_t md_memory_bytes(const md_model *m)
     md_model *w = (md_model *)m; /* the tables take addresses only; nothing is written */
     size_t b = 0;
     int n, k;
-    if (!m) return 0;
+    if (!m || !m->in) return 0;
     n = md__a_fields(w, f);
-    for (k = 0; k < n; k++) b += (size_t)m->capA * f[k].size;
+    for (k = 0; k < n; k++) b += (size_t)m->in->capA * f[k].size;
     n = md__m_fields(w, f);
-    for (k = 0; k < n; k++) b += (size_t)m->capM * f[k].size;
+    for (k = 0; k < n; k++) b += (size_t)m->in->capM * f[k].size;
     n = md__slot_fields(w, f, 0);
-    for (k = 0; k < n; k++) b += (size_t)m->capM * m->nCol * f[k].size;
-    if (m->nMirror) b += (size_t)m->mNum * m->nCol + (size_t)2 * m->mNum;
-    b += m->capScratch; /* the neighbour search's cells live only during a rebuild */
-    b += (size_t)m->nMat * sizeof(md_material) + (size_t)m->capCrack * sizeof(md_crack);
+    for (k = 0; k < n; k++) b += (size_t)m->in->capM * m->nCol * f[k].size;
+    if (m->in->nMirror) b += (size_t)m->mNum * m->nCol + (size_t)2 * m->mNum;
+    b += m->in->capScratch; /* the neighbour search's cells live only during a rebuild */
+    b += (size_t)m->nMat * sizeof(md_material) + (size_t)m->in->capCrack * sizeof(md_crack);
     return b;
 }
 
@@ -2321,7 +2346,7 @@ MD_API md_result md_add_material(md_model *m, const md_material *mat, int *id)
 {
     md_material t, *p;
     md_result r;
-    if (!m || !mat) return md__fail(m, MD_ERR_ARG, "md_add_material: NULL argument");
+    if (!m || !m->in || !mat) return md__fail(m, MD_ERR_ARG, "md_add_material: NULL argument");
     t = *mat;
     t.name[sizeof t.name - 1] = 0; /* a name that runs past its bytes is cut */
     r = md_material_compute(&t);
@@ -2572,9 +2597,9 @@ static md_result md__renumber(md_model *m, const int *old2new, int mNew, int aNe
     for (k = 0; k < nfa; k++) { md__free(md__fget(fa[k])); md__fset(fa[k], na[k]); }
     for (k = 0; k < nfm; k++) { md__free(md__fget(fm[k])); md__fset(fm[k], nm[k]); }
     for (k = 0; k < nfs; k++) { md__free(md__fget(fs[k])); md__fset(fs[k], ns[k]); }
-    md__free(m->nMirror); md__free(m->nSpan); /* derived from the old numbering */
-    m->nMirror = m->nSpan = NULL;
-    m->aNum = aNew; m->mNum = mNew; m->capA = capA; m->capM = capM; m->nCol = Wn;
+    md__free(m->in->nMirror); md__free(m->in->nSpan); /* derived from the old numbering */
+    m->in->nMirror = m->in->nSpan = NULL;
+    m->aNum = aNew; m->mNum = mNew; m->in->capA = capA; m->in->capM = capM; m->nCol = Wn;
     if (kb < 0 && m->nBondRate) { /* no rows: every slot is empty, at rate 1 */
         size_t a;
         for (a = 0; a < (size_t)capM * Wn; a++) m->nBondRate[a] = 1;
@@ -2590,8 +2615,8 @@ static md_result md__renumber(md_model *m, const int *old2new, int mNew, int aNe
     if (m->nBall) { memset(cnt, 0, (size_t)capM * sizeof(int)); md__renumber_partners(m, new2old, mOld, cnt); }
     md__update_virtual(m);
     md__renumber_extra(m, old2new, aOld);
-    m->needRebuild = 1;
-    m->needPrime = 1;
+    m->in->needRebuild = 1;
+    m->in->needPrime = 1;
     (void)md__rebuild(m); /* may fail (memory): then needRebuild stays set */
     md__free(new2old); md__free(cnt);
     return MD_OK;
@@ -2769,7 +2794,7 @@ MD_API md_result md_add_elements(md_model *m, const md_obj *obj, int mat_id,
 {
     int n, aOld, mOld;
     md_result r;
-    if (!m || !obj) return md__fail(m, MD_ERR_ARG, "md_add_elements: NULL argument");
+    if (!m || !m->in || !obj) return md__fail(m, MD_ERR_ARG, "md_add_elements: NULL argument");
     if ((r = md__check_obj(m, obj, mat_id, kind)) != MD_OK) return r;
     n = obj->n;
     if (n == 0) { if (first_id) *first_id = kind == MD_MODEL ? m->mNum : m->aNum - 1; return MD_OK; }
@@ -2782,9 +2807,9 @@ MD_API md_result md_add_elements(md_model *m, const md_obj *obj, int mat_id,
         return md__fail(m, r, "md_add_elements: out of memory");
     }
     md__set_dside(m);
-    m->needRebuild = 1;
-    m->needPrime = 1;
-    m->overlapCheck = 1; /* md_step checks big overlaps once (section 10) */
+    m->in->needRebuild = 1;
+    m->in->needPrime = 1;
+    m->in->overlapCheck = 1; /* md_step checks big overlaps once (section 10) */
     if (first_id) *first_id = kind == MD_MODEL ? mOld : aOld - 1;
     return MD_OK;
 }
@@ -2812,7 +2837,7 @@ static md_result md__define_kind(md_model *m, int n, const int *ids, int *old2ne
     unsigned char *act;
     int e;
     md_result r;
-    if (!m || n < 0 || (n > 0 && !ids)) return md__fail(m, MD_ERR_ARG, "%s: need n >= 0 and ids", fn);
+    if (!m || !m->in || n < 0 || (n > 0 && !ids)) return md__fail(m, MD_ERR_ARG, "%s: need n >= 0 and ids", fn);
     for (e = 0; e < n; e++)
         if (!md__valid_id(m, ids[e]))
             return md__fail(m, MD_ERR_ARG, "%s: id %d (entry %d) is not an element (0..%d)", fn, ids[e], e, m->aNum - 2);
@@ -2844,7 +2869,7 @@ static int md__dir_bit(char d)
 static md_result md__fix(md_model *m, char direction, int n, const int *ids, int on, const char *fn)
 {
     int bit = md__dir_bit(direction), e;
-    if (!m || n < 0 || (n > 0 && !ids)) return md__fail(m, MD_ERR_ARG, "%s: need n >= 0 and ids", fn);
+    if (!m || !m->in || n < 0 || (n > 0 && !ids)) return md__fail(m, MD_ERR_ARG, "%s: need n >= 0 and ids", fn);
     if (!bit) return md__fail(m, MD_ERR_ARG, "%s: direction must be 'X', 'Y' or 'Z', got '%c'", fn, direction);
     if (!on && bit == 2 && m->dims == 2)
         return md__fail(m, MD_ERR_STATE, "%s: a 2D model keeps Y fixed for every element", fn);
@@ -2863,7 +2888,7 @@ static md_result md__fix(md_model *m, char direction, int n, const int *ids, int
             m->mFix[i] &= (unsigned char)~bit;
         }
     }
-    m->needPrime = 1;
+    m->in->needPrime = 1;
     return MD_OK;
 }
 
@@ -2904,7 +2929,7 @@ MD_API md_result md_move_elements(md_model *m, int n, const int *ids,
                                   const md_real *dx, const md_real *dy, const md_real *dz)
 {
     int e, nomem;
-    if (!m || n < 0 || (n > 0 && (!ids || !dx || !dy || !dz)))
+    if (!m || !m->in || n < 0 || (n > 0 && (!ids || !dx || !dy || !dz)))
         return md__fail(m, MD_ERR_ARG, "md_move_elements: need n >= 0, ids and dx, dy, dz");
     for (e = 0; e < n; e++) {
         if (!md__valid_id(m, ids[e]))
@@ -2919,11 +2944,11 @@ MD_API md_result md_move_elements(md_model *m, int n, const int *ids,
         return nomem ? md__fail(m, MD_ERR_NOMEM, "md_move_elements: out of memory")
                      : md__fail(m, MD_ERR_ARG, "md_move_elements: entry %d (element %d) would leave |x|, |y|, |z| "
                                 "<= %g m (the bounds)", e, ids[e], MD_MAX_COORD);
-    if (m->needPrime && m->mNum > 0 && m->contact_law == MD_LAW_USER && !m->contact_fn) /* the prime needs it */
+    if (m->in->needPrime && m->mNum > 0 && m->contact_law == MD_LAW_USER && !m->contact_fn) /* the prime needs it */
         return md__fail(m, MD_ERR_STATE, "md_move_elements: user contact law without its callback (a loaded "
                         "checkpoint?): call md_set_contact_law");
     /* forces before the move, so its work is booked against them */
-    if (m->needPrime && m->mNum > 0) {
+    if (m->in->needPrime && m->mNum > 0) {
         md_result r = md__ensure_rows(m);
         if (r != MD_OK) return md__fail(m, r, "md_move_elements: out of memory building nBall");
         if ((r = md__prime(m)) != MD_OK) return r;
@@ -2941,7 +2966,7 @@ MD_API md_result md_move_elements(md_model *m, int n, const int *ids,
         m->aX[i] += dx[e]; m->aY[i] += dy[e]; m->aZ[i] += dz[e];
         m->aMX[i] += m->aX[i] - x0; m->aMY[i] += m->aY[i] - y0; m->aMZ[i] += m->aZ[i] - z0;
     }
-    if (n > 0) m->anyMoved = 1;
+    if (n > 0) m->in->anyMoved = 1;
     md__update_virtual(m);
     return MD_OK;
 }
@@ -2965,7 +2990,7 @@ static int md__active_ok(const md_model *m, int e, double vRate, double g)
 MD_API md_result md_set_damping(md_model *m, double vRate)
 {
     int i;
-    if (!m || !(vRate >= 0) || !isfinite(vRate))
+    if (!m || !m->in || !(vRate >= 0) || !isfinite(vRate))
         return md__fail(m, MD_ERR_ARG, "md_set_damping: vRate must be >= 0 and finite");
     for (i = 0; i < m->aNum - 1; i++) /* walls too: they may become actives with it */
         if (!md__active_ok(m, i, vRate, 0))
@@ -2976,14 +3001,14 @@ MD_API md_result md_set_damping(md_model *m, double vRate)
         double kn = m->aKN[i], ks = m->aKS[i];
         m->mVis[i] = (md_real)(vRate * 2.0 * sqrt(m->mM[i] * sqrt(kn * kn + ks * ks)));
     }
-    m->needPrime = 1;
+    m->in->needPrime = 1;
     return MD_OK;
 }
 
 MD_API md_result md_set_gravity(md_model *m, double g)
 {
     int i;
-    if (!m || !isfinite(g)) return md__fail(m, MD_ERR_ARG, "md_set_gravity: g must be finite");
+    if (!m || !m->in || !isfinite(g)) return md__fail(m, MD_ERR_ARG, "md_set_gravity: g must be finite");
     for (i = 0; i < m->aNum - 1; i++)
         if (!md__active_ok(m, i, 0, g))
             return md__fail(m, MD_ERR_ARG, "md_set_gravity: g = %g gives element %d a weight that is not finite", g, i);
@@ -2992,7 +3017,7 @@ MD_API md_result md_set_gravity(md_model *m, double g)
         m->mGX[i] = m->mGY[i] = 0;
         m->mGZ[i] = (md_real)(-m->mM[i] * g);
     }
-    m->needPrime = 1;
+    m->in->needPrime = 1;
     return MD_OK;
 }
 
@@ -3615,7 +3640,7 @@ static md_result md__slots_reserve(md_model *m, int Wn)
 {
     md__field f[MD__MAX_FIELDS];
     int nf = md__slot_fields(m, f, 0), k;
-    const size_t need = (size_t)m->capM * Wn;
+    const size_t need = (size_t)m->in->capM * Wn;
     for (k = 0; k < nf; k++) {
         void *p = md__fget(f[k]), *q;
         if (md__block_bytes(p) >= need * f[k].size) continue;
@@ -3632,7 +3657,7 @@ static md_result md__restride(md_model *m, int Wn)
 {
     md__field f[MD__MAX_FIELDS];
     int nf = md__slot_fields(m, f, 0), W = m->nCol, k, i, s;
-    size_t rows = (size_t)m->capM;
+    size_t rows = (size_t)m->in->capM;
     md_result r;
     if (Wn == W) return MD_OK;
     if (Wn > W && (r = md__slots_reserve(m, Wn)) != MD_OK) return r;
@@ -3659,7 +3684,7 @@ static md_result md__restride(md_model *m, int Wn)
 /* allocate the per-slot arrays a scene needs, at the present width */
 static md_result md__ensure_slots(md_model *m)
 {
-    size_t n = (size_t)m->capM * m->nCol, s;
+    size_t n = (size_t)m->in->capM * m->nCol, s;
     if (m->nBall) return MD_OK;
     m->nBall = (int *)md__alloc(n, sizeof(int));
     m->cFilter = (unsigned char *)md__calloc(n, 1);
@@ -3686,7 +3711,7 @@ static md_result md__ensure_slots(md_model *m)
 /* bond arrays (bFilter, nBreak, nBondRate = 1), allocated at the first bond */
 static md_result md__ensure_bonds(md_model *m)
 {
-    size_t n = (size_t)m->capM * m->nCol, s;
+    size_t n = (size_t)m->in->capM * m->nCol, s;
     unsigned char *b, *k;
     md_real *r;
     if (m->bFilter) return MD_OK;
@@ -3772,13 +3797,13 @@ static md_result md__mirror_reserve(md_model *m, int W)
     const size_t n = (size_t)m->mNum * W, n2 = (size_t)2 * m->mNum;
     unsigned char *p;
     if (W > 255 || n == 0) return MD_OK;
-    if (md__block_bytes(m->nMirror) < n) {
-        if (!(p = (unsigned char *)md__realloc(m->nMirror, n))) return MD_ERR_NOMEM;
-        m->nMirror = p;
+    if (md__block_bytes(m->in->nMirror) < n) {
+        if (!(p = (unsigned char *)md__realloc(m->in->nMirror, n))) return MD_ERR_NOMEM;
+        m->in->nMirror = p;
     }
-    if (md__block_bytes(m->nSpan) < n2) {
-        if (!(p = (unsigned char *)md__realloc(m->nSpan, n2))) return MD_ERR_NOMEM;
-        m->nSpan = p;
+    if (md__block_bytes(m->in->nSpan) < n2) {
+        if (!(p = (unsigned char *)md__realloc(m->in->nSpan, n2))) return MD_ERR_NOMEM;
+        m->in->nSpan = p;
     }
     return MD_OK;
 }
@@ -3794,13 +3819,13 @@ static md_result md__mirror_build(md_model *m)
     const size_t n = (size_t)m->mNum * W;
     int i;
     if (W > 255 || n == 0) {
-        md__free(m->nMirror); md__free(m->nSpan);
-        m->nMirror = m->nSpan = NULL;
+        md__free(m->in->nMirror); md__free(m->in->nSpan);
+        m->in->nMirror = m->in->nSpan = NULL;
         return MD_OK;
     }
     if (md__mirror_reserve(m, W) != MD_OK) {
-        md__free(m->nMirror); md__free(m->nSpan);
-        m->nMirror = m->nSpan = NULL;
+        md__free(m->in->nMirror); md__free(m->in->nSpan);
+        m->in->nMirror = m->in->nSpan = NULL;
         return MD_ERR_NOMEM;
     }
     MD__OMP_FOR
@@ -3809,11 +3834,11 @@ static md_result md__mirror_build(md_model *m)
         int s;
         for (s = 0; s < W; s++) {
             const int j = row[s];
-            m->nMirror[(size_t)i * W + s] =
+            m->in->nMirror[(size_t)i * W + s] =
                 (unsigned char)(j < m->mNum ? md__lower_bound(m->nBall + (size_t)j * W, W, i) : 0);
         }
-        m->nSpan[2 * (size_t)i] = (unsigned char)md__lower_bound(row, W, i + 1);
-        m->nSpan[2 * (size_t)i + 1] = (unsigned char)md__lower_bound(row, W, m->aNum - 1);
+        m->in->nSpan[2 * (size_t)i] = (unsigned char)md__lower_bound(row, W, i + 1);
+        m->in->nSpan[2 * (size_t)i + 1] = (unsigned char)md__lower_bound(row, W, m->aNum - 1);
     }
     return MD_OK;
 }
@@ -3849,11 +3874,11 @@ static md_result md__rebuild_reserve(md_model *m, int maxc)
     } else if ((r = md__ensure_slots(m)) != MD_OK || (r = md__slots_reserve(m, W)) != MD_OK)
         return r;
     need = md__row_scratch_bytes(m, W) * (size_t)md__thread_count();
-    if (need > m->capScratch) {
-        unsigned char *p = (unsigned char *)md__realloc(m->rowScratch, need);
+    if (need > m->in->capScratch) {
+        unsigned char *p = (unsigned char *)md__realloc(m->in->rowScratch, need);
         if (!p) return MD_ERR_NOMEM;
-        m->rowScratch = p;
-        m->capScratch = need;
+        m->in->rowScratch = p;
+        m->in->capScratch = need;
     }
     return md__mirror_reserve(m, maxc);
 }
@@ -3867,7 +3892,7 @@ static void md__rows_update(md_model *m, md__grid *g)
 #pragma omp parallel if (m->mNum >= MD__OMP_MIN_ROWS)
 #endif
     {
-        unsigned char *mine = m->rowScratch + per * (size_t)md__thread_id();
+        unsigned char *mine = m->in->rowScratch + per * (size_t)md__thread_id();
         int row;
         /* rows in order (the slot arrays are read and written in turn), each
            finding its cell's neighbourhood again (cheaper than keeping it) */
@@ -3906,7 +3931,7 @@ static md_result md__rebuild(md_model *m)
         md__mirror_build(m);
     }
     for (e = 0; e < m->aNum; e++) { m->aX0[e] = m->aX[e]; m->aY0[e] = m->aY[e]; m->aZ0[e] = m->aZ[e]; }
-    m->needRebuild = 0;
+    m->in->needRebuild = 0;
     m->nRebuild++;
     return MD_OK;
 }
@@ -3914,7 +3939,7 @@ static md_result md__rebuild(md_model *m)
 MD_API md_result md_set_nearby_ball(md_model *m)
 {
     md_result r;
-    if (!m) return MD_ERR_ARG;
+    if (!m || !m->in) return MD_ERR_ARG;
     r = md__rebuild(m);
     if (r != MD_OK) return md__fail(m, r, "md_set_nearby_ball: %s%s", md_result_string(r),
                                       r == MD_ERR_UNSTABLE ? " (an element is not finite)" : "");
@@ -3923,14 +3948,14 @@ MD_API md_result md_set_nearby_ball(md_model *m)
 
 static md_result md__ensure_rows(md_model *m)
 {
-    return m->needRebuild || !m->nBall ? md__rebuild(m) : MD_OK;
+    return m->in->needRebuild || !m->nBall ? md__rebuild(m) : MD_OK;
 }
 
 MD_API int md_find_slot(const md_model *m, int i, int j)
 {
     int lo = 0, hi, W;
     const int *row;
-    if (!m || !m->nBall || i < 0 || i >= m->mNum) return -1;
+    if (!m || !m->in || !m->nBall || i < 0 || i >= m->mNum) return -1;
     W = m->nCol;
     row = m->nBall + (size_t)i * W;
     hi = W - 1;
@@ -3983,7 +4008,7 @@ static md_result md__bond_sets(md_model *m, int n1, const int *ids1, int n2, con
     unsigned char *in1, *in2;
     md_result r;
     int i, s;
-    if (!m) return MD_ERR_ARG;
+    if (!m || !m->in) return MD_ERR_ARG;
     if ((r = md__check_set(m, n1, ids1, fn)) != MD_OK || (r = md__check_set(m, n2, ids2, fn)) != MD_OK) return r;
     if (!isfinite(gap_max)) return md__fail(m, MD_ERR_ARG, "%s: gap must be finite", fn);
     /* memory first: the masks, the rows (a rebuild, derived state), the bond arrays */
@@ -4004,7 +4029,7 @@ static md_result md__bond_sets(md_model *m, int n1, const int *ids1, int n2, con
             if (!bond) m->bFilter[a] = 0;
         }
     md__free(in1); md__free(in2);
-    m->needPrime = 1;
+    m->in->needPrime = 1;
     return MD_OK;
 }
 
@@ -4027,7 +4052,7 @@ MD_API int64_t md_bond_count(const md_model *m)
 {
     int64_t c = 0;
     int i, s;
-    if (!m || !m->bFilter || !m->nBall) return 0;
+    if (!m || !m->in || !m->bFilter || !m->nBall) return 0;
     for (i = 0; i < m->mNum; i++)
         for (s = 0; s < m->nCol; s++) {
             size_t a = (size_t)i * m->nCol + s;
@@ -4052,12 +4077,12 @@ static md_result md__log_cracks(md_model *m)
             md_crack *c;
             if (!m->nBreak[a]) continue;
             if (j < m->mNum && j < i) { m->nBreak[a] = 0; continue; }
-            if (m->nCrack == m->capCrack) {
-                int64_t cap = m->capCrack ? 2 * m->capCrack : 64;
+            if (m->nCrack == m->in->capCrack) {
+                int64_t cap = m->in->capCrack ? 2 * m->in->capCrack : 64;
                 md_crack *p = (md_crack *)md__realloc(m->cracks, (size_t)cap * sizeof *p);
                 if (!p) { r = MD_ERR_NOMEM; m->nBreak[a] = 0; continue; }
                 m->cracks = p;
-                m->capCrack = cap;
+                m->in->capCrack = cap;
             }
             c = &m->cracks[m->nCrack++];
             dx = m->aX[j] - m->aX[i]; dy = m->aY[j] - m->aY[i]; dz = m->aZ[j] - m->aZ[i];
@@ -4102,7 +4127,7 @@ MD__INLINE md_real md__normal_force(const int LAW, const md_contact_fn fn, void 
 
 MD_API md_result md_set_contact_law(md_model *m, int law, md_contact_fn fn, void *user)
 {
-    if (!m) return MD_ERR_ARG;
+    if (!m || !m->in) return MD_ERR_ARG;
     if (law != MD_LAW_LINEAR && law != MD_LAW_HERTZ && law != MD_LAW_USER)
         return md__fail(m, MD_ERR_ARG, "md_set_contact_law: law %d is not MD_LAW_LINEAR, _HERTZ or _USER", law);
     if ((law == MD_LAW_USER) != (fn != NULL))
@@ -4111,18 +4136,18 @@ MD_API md_result md_set_contact_law(md_model *m, int law, md_contact_fn fn, void
     m->contact_fn = fn;
     m->contact_user = user;
     m->contact_stiffness = NULL;
-    m->needPrime = 1; /* accelerations of the new law */
+    m->in->needPrime = 1; /* accelerations of the new law */
     return MD_OK;
 }
 
 MD_API md_result md_set_contact_stiffness(md_model *m, md_contact_fn stiffness)
 {
-    if (!m) return MD_ERR_ARG;
+    if (!m || !m->in) return MD_ERR_ARG;
     if (stiffness && m->contact_law != MD_LAW_USER)
         return md__fail(m, MD_ERR_STATE, "md_set_contact_stiffness: a stiffness callback is for a user law "
                         "(md_set_contact_law with MD_LAW_USER first)");
     m->contact_stiffness = stiffness;
-    m->dtCheckedValue = 0; /* the watchdog checks dT again at the next step */
+    m->in->dtCheckedValue = 0; /* the watchdog checks dT again at the next step */
     return MD_OK;
 }
 
@@ -4226,7 +4251,7 @@ static double md__law_energy(const md_model *m, int i, int j, double Kn, double 
     X(bond, m->bFilter != NULL)   \
     X(shear, m->nFsX != NULL)     \
     X(clump, m->nClump != NULL)   \
-    X(moved, m->anyMoved != 0)
+    X(moved, m->in->anyMoved != 0)
 
 typedef struct md__flags {
 #define MD__X(flag, on) int flag;
@@ -4282,8 +4307,8 @@ MD__INLINE md__hot md__hot_of(md_model *m)
     h.aX = m->aX; h.aY = m->aY; h.aZ = m->aZ; h.aR = m->aR; h.aKN = m->aKN; h.aKS = m->aKS;
     h.aMUp = m->aMUp; h.aBF = m->aBF; h.aFS0 = m->aFS0;
     h.aDX = m->aDX; h.aDY = m->aDY; h.aDZ = m->aDZ; h.aMX = m->aMX; h.aMY = m->aMY; h.aMZ = m->aMZ;
-    h.nBondRate = m->nBondRate; h.nClump = m->nClump; h.nBall = m->nBall; h.nMirror = m->nMirror;
-    h.nSpan = m->nSpan;
+    h.nBondRate = m->nBondRate; h.nClump = m->nClump; h.nBall = m->nBall; h.nMirror = m->in->nMirror;
+    h.nSpan = m->in->nSpan;
     h.nFnX = m->nFnX; h.nFnY = m->nFnY; h.nFnZ = m->nFnZ;
     h.nFsX = m->nFsX; h.nFsY = m->nFsY; h.nFsZ = m->nFsZ;
     h.cFilter = m->cFilter; h.tFilter = m->tFilter; h.bFilter = m->bFilter; h.nBreak = m->nBreak;
@@ -4291,7 +4316,7 @@ MD__INLINE md__hot md__hot_of(md_model *m)
     h.dSide = (md_real)m->dSide; h.mNum = m->mNum; h.W = m->nCol; h.pad = m->aNum - 1; h.keep_normal = 1;
     h.F = md__flags_of(m);
     h.cold = NULL; /* set by the kernel that takes a copy */
-    h.energy = m->track_energy; h.uniform = m->uniformK && m->aNum > 0;
+    h.energy = m->track_energy; h.uniform = m->in->uniformK && m->aNum > 0;
     h.uKn = h.uKs = h.uiKs = h.umu = 0;
     if (h.uniform) { /* once per pass, not per row */
         h.uKn = md__pair_k(m->aKN[0], m->aKN[0]); h.uKs = md__pair_k(m->aKS[0], m->aKS[0]);
@@ -5072,7 +5097,7 @@ static md_real md__position_pass(md_model *m, int damp)
     MD__STEP_ROWS(MD__OMP_FOR_MAX(max2), i, m->mNum,
                   const md_real s2 = md__advance(m, i, damp, 1);
                   if (s2 > max2) max2 = s2;)
-    if (m->anyMoved) /* moved walls: their step displacement */
+    if (m->in->anyMoved) /* moved walls: their step displacement */
         for (i = m->mNum; i < m->aNum - 1; i++) {
             const md_real s2 = m->aMX[i] * m->aMX[i] + m->aMY[i] * m->aMY[i] + m->aMZ[i] * m->aMZ[i];
             m->aDX[i] = m->aMX[i]; m->aDY[i] = m->aMY[i]; m->aDZ[i] = m->aMZ[i];
@@ -5162,8 +5187,8 @@ static md_result md__check_dt(md_model *m, int record)
                         m->dT, tmin / 12.5, tmin, worst, (double)m->aKN[worst], (double)m->mM[worst], law);
     }
     if (record) {
-        m->dtChecked = m->step;
-        m->dtCheckedValue = m->dT;
+        m->in->dtChecked = m->step;
+        m->in->dtCheckedValue = m->dT;
     }
     return MD_OK;
 }
@@ -5171,7 +5196,7 @@ static md_result md__check_dt(md_model *m, int record)
 MD_API md_result md_set_domain(md_model *m, const double lo[3], const double hi[3])
 {
     int k;
-    if (!m) return MD_ERR_ARG;
+    if (!m || !m->in) return MD_ERR_ARG;
     if (!lo || !hi) { m->domain_on = 0; return MD_OK; }
     for (k = 0; k < 3; k++)
         if (!(lo[k] < hi[k]) || !isfinite(lo[k]) || !isfinite(hi[k]))
@@ -5188,7 +5213,7 @@ static md_result md__alloc_damping(md_model *m)
 {
     md_real *p[3];
     int k;
-    for (k = 0; k < 3; k++) p[k] = (md_real *)md__alloc((size_t)m->capM, sizeof(md_real));
+    for (k = 0; k < 3; k++) p[k] = (md_real *)md__alloc((size_t)m->in->capM, sizeof(md_real));
     if (!p[0] || !p[1] || !p[2]) { for (k = 0; k < 3; k++) md__free(p[k]); return MD_ERR_NOMEM; }
     for (k = 0; k < 3; k++) memset(p[k], 0, (size_t)m->mNum * sizeof(md_real));
     m->mVFX = p[0]; m->mVFY = p[1]; m->mVFZ = p[2];
@@ -5204,12 +5229,12 @@ MD__INLINE void md__mirror_row(md_model *m, int i)
     const int W = m->nCol;
     const size_t base = (size_t)i * W;
     int s;
-    for (s = md__own_first(m->nBall, m->nSpan, W, i); s < W; s++) {
+    for (s = md__own_first(m->nBall, m->in->nSpan, W, i); s < W; s++) {
         const size_t a = base + s;
         const int j = m->nBall[a];
         size_t b;
         if (j >= m->mNum) continue;
-        b = (size_t)j * W + (m->nMirror ? m->nMirror[a] : md__lower_bound(m->nBall + (size_t)j * W, W, i));
+        b = (size_t)j * W + (m->in->nMirror ? m->in->nMirror[a] : md__lower_bound(m->nBall + (size_t)j * W, W, i));
         m->nFnX[b] = -m->nFnX[a]; m->nFnY[b] = -m->nFnY[a]; m->nFnZ[b] = -m->nFnZ[a];
         if (m->nFsX) { m->nFsX[b] = -m->nFsX[a]; m->nFsY[b] = -m->nFsY[a]; m->nFsZ[b] = -m->nFsZ[a]; }
         m->cFilter[b] = m->cFilter[a];
@@ -5252,7 +5277,7 @@ static void md__clear_moves(md_model *m)
     int e;
     memset(m->aMX, 0, n); memset(m->aMY, 0, n); memset(m->aMZ, 0, n);
     for (e = m->mNum; e < m->aNum; e++) m->aDX[e] = m->aDY[e] = m->aDZ[e] = 0;
-    m->anyMoved = 0;
+    m->in->anyMoved = 0;
 }
 
 /* Do all elements (actives and walls) hold the same bits of aKN, aKS and
@@ -5283,7 +5308,7 @@ static md_result md__prime(md_model *m)
     size_t n = (size_t)m->aNum * sizeof(md_real);
     md_result r = MD_OK;
     memset(m->aDX, 0, n); memset(m->aDY, 0, n); memset(m->aDZ, 0, n);
-    m->uniformK = md__uniform_k(m); /* for md_step and md_move_elements */
+    m->in->uniformK = md__uniform_k(m); /* for md_step and md_move_elements */
     MD__OMP_FOR_SUM(events)
     for (i = 0; i < m->mNum; i++) {
         const md__hot h = md__hot_of(m);
@@ -5305,7 +5330,7 @@ static md_result md__prime(md_model *m)
     if (events > 0 && md__log_cracks(m) != MD_OK)
         r = md__fail(m, MD_ERR_NOMEM, "out of memory for the crack log (cracks lost)");
     md__clear_events(m);
-    m->needPrime = 0;
+    m->in->needPrime = 0;
     return r;
 }
 
@@ -5338,9 +5363,9 @@ static md_result md__step_args(md_model *m, int64_t n)
    the first step, the rebuild would come after its first half) */
 static md_result md__step_rows(md_model *m)
 {
-    if (!m->needRebuild && m->nBall && m->mNum > 0) {
+    if (!m->in->needRebuild && m->nBall && m->mNum > 0) {
         const md_real d2 = md__drift2(m);
-        if (d2 < MD__WATCH_FLAG && 4 * d2 > (md_real)(m->dSide * m->dSide)) m->needRebuild = 1;
+        if (d2 < MD__WATCH_FLAG && 4 * d2 > (md_real)(m->dSide * m->dSide)) m->in->needRebuild = 1;
     }
     return md__ensure_rows(m);
 }
@@ -5361,13 +5386,13 @@ static md_result md__step_ready(md_model *m, int *damp)
     /* the checks, the memory, then the records of checks that passed (the
        overlap check is made once, a dT that passed is remembered): so a
        refusal changes nothing but the overlap check's own record */
-    if (m->watchdog && (m->needPrime || m->dT != m->dtCheckedValue) && (r = md__check_dt(m, 0)) != MD_OK) return r;
-    if (m->overlapCheck && (r = md__overlap_hook(m)) != MD_OK) return r;
+    if (m->watchdog && (m->in->needPrime || m->dT != m->in->dtCheckedValue) && (r = md__check_dt(m, 0)) != MD_OK) return r;
+    if (m->in->overlapCheck && (r = md__overlap_hook(m)) != MD_OK) return r;
     for (*damp = 0, i = 0; i < m->mNum && !*damp; i++) *damp = m->mVis[i] != 0;
     if (*damp && !m->mVFX && (r = md__alloc_damping(m)) != MD_OK)
         return md__fail(m, r, "md_step: out of memory for the damping force arrays");
-    m->overlapCheck = 0;
-    if (m->watchdog && (m->needPrime || m->dT != m->dtCheckedValue)) (void)md__check_dt(m, 1);
+    m->in->overlapCheck = 0;
+    if (m->watchdog && (m->in->needPrime || m->dT != m->in->dtCheckedValue)) (void)md__check_dt(m, 1);
     return MD_OK;
 }
 
@@ -5377,7 +5402,7 @@ static md_result md__step_watch(md_model *m, md_real step2)
 {
     md_result r;
     if (step2 >= MD__WATCH_FLAG && (r = md__watch(m)) != MD_OK) return r;
-    if (m->watchdog && m->step - m->dtChecked >= 1000 && (r = md__check_dt(m, 1)) != MD_OK) return r;
+    if (m->watchdog && m->step - m->in->dtChecked >= 1000 && (r = md__check_dt(m, 1)) != MD_OK) return r;
     return MD_OK;
 }
 
@@ -5416,7 +5441,7 @@ static md_result md__step_rebuild(md_model *m, md_real step2, md__drift_bound *b
             /* out of memory: the rows as they were, for this step, the
                call's last (md_step); else positions moved, forces not: the
                model is mid-step */
-            if (r == MD_ERR_NOMEM) m->needRebuild = 1;
+            if (r == MD_ERR_NOMEM) m->in->needRebuild = 1;
             return md__fail(m, r, "md_step: rebuilding nBall: %s%s", md_result_string(r), r == MD_ERR_UNSTABLE ?
                             " (an element is not finite)" : " (this step ran on the old rows; md_step rebuilds first)");
         }
@@ -5431,7 +5456,7 @@ static md_result md__step_rebuild(md_model *m, md_real step2, md__drift_bound *b
 static md_real md__step_finish(md_model *m, int damp, int advance, int more, md_real adv2)
 {
     md_real step2 = 0;
-    if (m->anyMoved) md__clear_moves(m);
+    if (m->in->anyMoved) md__clear_moves(m);
     if (advance) step2 = md__advance_rest(m, damp, adv2);
     else {
         md__clear_events(m);
@@ -5449,13 +5474,13 @@ MD_API md_result md_step(md_model *m, int64_t n)
     int damp = 0;
     md_real step2;
     md_result r, lost = MD_OK; /* lost: the crack log could not grow (stepping goes on) */
-    if (!m) return MD_ERR_ARG;
+    if (!m || !m->in) return MD_ERR_ARG;
     if ((r = md__step_args(m, n)) != MD_OK || n == 0) return r;
     if ((r = md__step_ready(m, &damp)) != MD_OK) return r;
-    if (m->needPrime)
+    if (m->in->needPrime)
         lost = md__prime(m); /* fails only for the crack log */
     else
-        m->uniformK = md__uniform_k(m); /* (md__prime sets it) the user may have written aKN, aKS, aMUp */
+        m->in->uniformK = md__uniform_k(m); /* (md__prime sets it) the user may have written aKN, aKS, aMUp */
     step2 = md__position_pass(m, damp);
     for (k = 0; k < n && r == MD_OK; k++) {
         int advance = !m->reference_kernel && k + 1 < n, events;
@@ -5480,7 +5505,7 @@ static double md__law_speed(const md_model *m)
 {
     double vmax = 0;
     int i, s, W = m->nCol;
-    const int rows = m->nBall && !m->needRebuild;
+    const int rows = m->nBall && !m->in->needRebuild;
     if (!rows) { /* no rows (or stale ones): twice the fastest element bounds any approach */
         for (i = 0; i < m->mNum; i++) {
             const double v2 = (double)m->mVX[i] * m->mVX[i] + (double)m->mVY[i] * m->mVY[i] + (double)m->mVZ[i] * m->mVZ[i];
@@ -5556,7 +5581,7 @@ static double md__law_period(const md_model *m, int i, double v)
 
 MD_API double md_element_period(const md_model *m, int i)
 {
-    if (!m || i < 0 || i >= m->mNum) return 0;
+    if (!m || !m->in || i < 0 || i >= m->mNum) return 0;
     return md__law_period(m, i, m->contact_law == MD_LAW_HERTZ ? md__law_speed(m) : 0);
 }
 
@@ -5564,7 +5589,7 @@ MD_API double md_standard_dt(const md_model *m)
 {
     double t = 0, p, e, v;
     int i;
-    if (!m) return 0;
+    if (!m || !m->in) return 0;
     v = m->contact_law == MD_LAW_HERTZ && m->impact_speed >= 0 && isfinite(m->impact_speed) ? md__law_speed(m) : 0;
     for (i = 0; i < m->mNum; i++) {
         double ti = md__law_period(m, i, v);
@@ -5580,7 +5605,7 @@ MD_API double md_standard_dt(const md_model *m)
 MD_API md_result md_set_standard_dt(md_model *m)
 {
     double dt = md_standard_dt(m);
-    if (!m) return MD_ERR_ARG;
+    if (!m || !m->in) return MD_ERR_ARG;
     if (!(dt > 0)) return md__fail(m, MD_ERR_STATE, "md_set_standard_dt: no active element with mass and stiffness");
     m->dT = dt;
     return MD_OK;
@@ -5590,7 +5615,7 @@ MD_API int64_t md_standard_balance_steps(const md_model *m, double x)
 {
     double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0}, rsum = 0, side = 0;
     int e, k, n;
-    if (!m || m->aNum < 2) return 0;
+    if (!m || !m->in || m->aNum < 2) return 0;
     n = m->aNum - 1;
     for (e = 0; e < n; e++) {
         double p[3];
@@ -5613,7 +5638,7 @@ MD_API int64_t md_standard_balance_steps(const md_model *m, double x)
 MD_API md_result md_balance_standard(md_model *m, double x)
 {
     int64_t n;
-    if (!m || !(x >= 0) || !isfinite(x)) return md__fail(m, MD_ERR_ARG, "md_balance_standard: x must be >= 0 and finite");
+    if (!m || !m->in || !(x >= 0) || !isfinite(x)) return md__fail(m, MD_ERR_ARG, "md_balance_standard: x must be >= 0 and finite");
     if ((n = md_standard_balance_steps(m, x)) < 0)
         return md__fail(m, MD_ERR_ARG, "md_balance_standard: x = %g asks for more than 2^62 steps", x);
     return md_step(m, n);
@@ -5627,7 +5652,7 @@ MD_API md_result md_check_overlaps(md_model *m, double limit, int *pi, int *pj, 
     if (pi) *pi = -1;
     if (pj) *pj = -1;
     if (pratio) *pratio = 0;
-    if (!m) return MD_ERR_ARG;
+    if (!m || !m->in) return MD_ERR_ARG;
     if (!(limit >= 0)) return md__fail(m, MD_ERR_ARG, "md_check_overlaps: limit %g must be >= 0", limit);
     if ((r = md__ensure_rows(m)) != MD_OK) return md__fail(m, r, "md_check_overlaps: out of memory");
     for (i = 0; i < m->mNum; i++) /* row order, first of equals: the same pair on any thread count */
@@ -5656,7 +5681,7 @@ static md_result md__overlap_hook(md_model *m)
     md_result r;
     r = md_check_overlaps(m, m->overlap_limit, NULL, NULL, NULL);
     if (r != MD_ERR_STATE) return r; /* (passed: md__step_ready clears overlapCheck last) */
-    m->overlapCheck = 0; /* reported once: a second md_step balances as asked */
+    m->in->overlapCheck = 0; /* reported once: a second md_step balances as asked */
     memcpy(msg, m->error, sizeof msg);
     return md__fail(m, MD_ERR_STATE, "md_step: %s (md_step again runs anyway)", msg);
 }
@@ -5701,7 +5726,7 @@ MD_API md_result md_energy_reset(md_model *m)
 {
     double k, e;
     int i, h;
-    if (!m) return MD_ERR_ARG;
+    if (!m || !m->in) return MD_ERR_ARG;
     if (!m->track_energy)
         return md__fail(m, MD_ERR_STATE, "md_energy_reset: the model was made with track_energy = 0");
     md__energy_terms(m, &k, &e);
@@ -5720,7 +5745,7 @@ MD_API md_result md_energy(const md_model *m, md_energies *out)
 {
     md_energies e;
     int i, h;
-    if (!m || !out) return MD_ERR_ARG;
+    if (!m || !m->in || !out) return MD_ERR_ARG;
     memset(&e, 0, sizeof e);
     md__energy_terms(m, &e.kinetic, &e.elastic);
     if (m->track_energy)
@@ -5746,7 +5771,7 @@ MD_API void md_slot_force(const md_model *m, int i, int s, md_real f[3])
     size_t a;
     if (!f) return;
     f[0] = f[1] = f[2] = 0;
-    if (!m || !m->nBall || i < 0 || i >= m->mNum || s < 0 || s >= m->nCol) return; /* no such slot: no force */
+    if (!m || !m->in || !m->nBall || i < 0 || i >= m->mNum || s < 0 || s >= m->nCol) return; /* no such slot: no force */
     a = (size_t)i * m->nCol + s;
     f[0] = m->nFnX[a]; f[1] = m->nFnY[a]; f[2] = m->nFnZ[a];
     if (m->nFsX) { f[0] += m->nFsX[a]; f[1] += m->nFsY[a]; f[2] += m->nFsZ[a]; }
@@ -5755,7 +5780,7 @@ MD_API void md_slot_force(const md_model *m, int i, int s, md_real f[3])
 MD_API md_result md_element_contact_force(const md_model *m, md_real *fx, md_real *fy, md_real *fz)
 {
     int i, s;
-    if (!m || !fx || !fy || !fz) return MD_ERR_ARG;
+    if (!m || !m->in || !fx || !fy || !fz) return MD_ERR_ARG;
     memset(fx, 0, (size_t)m->aNum * sizeof *fx);
     memset(fy, 0, (size_t)m->aNum * sizeof *fy);
     memset(fz, 0, (size_t)m->aNum * sizeof *fz);
@@ -5775,7 +5800,7 @@ MD_API md_result md_element_contact_force(const md_model *m, md_real *fx, md_rea
 MD_API md_result md_element_stress(const md_model *m, md_real *out)
 {
     int i, s;
-    if (!m || !out) return MD_ERR_ARG;
+    if (!m || !m->in || !out) return MD_ERR_ARG;
     memset(out, 0, (size_t)m->mNum * 6 * sizeof *out);
     if (!m->nBall) return MD_OK;
     for (i = 0; i < m->mNum; i++) {
@@ -5831,7 +5856,7 @@ MD_API int md_field_from_name(const char *name)
 MD_API md_result md_reference_take(md_model *m, md_reference *ref)
 {
     int n;
-    if (!m || !ref) return md__fail(m, MD_ERR_ARG, "md_reference_take: NULL argument");
+    if (!m || !m->in || !ref) return md__fail(m, MD_ERR_ARG, "md_reference_take: NULL argument");
     n = m->aNum - 1;
     ref->x = (md_real *)md__alloc((size_t)n, sizeof(md_real));
     ref->y = (md_real *)md__alloc((size_t)n, sizeof(md_real));
@@ -5899,7 +5924,7 @@ MD_API md_result md_field_values(md_model *m, md_field f, const md_reference *re
 {
     md_real *stress = NULL;
     int e, n;
-    if (!m || !out || f < 0 || f >= MD_FIELD_COUNT)
+    if (!m || !m->in || !out || f < 0 || f >= MD_FIELD_COUNT)
         return md__fail(m, MD_ERR_ARG, "md_field_values: NULL argument or unknown field %d", (int)f);
     if (md__field_is_disp(f) && (!ref || (ref->n > 0 && (!ref->x || !ref->y || !ref->z))))
         return md__fail(m, MD_ERR_ARG, "md_field_values: field '%s' needs reference positions "
@@ -5946,7 +5971,7 @@ MD_API md_result md_field_values(md_model *m, md_field f, const md_reference *re
 static int md__group_index(const md_model *m, const char *name)
 {
     int g;
-    if (!m || !name) return -1;
+    if (!m || !m->in || !name) return -1;
     for (g = 0; g < m->nGroup; g++)
         if (strcmp(m->groups[g].name, name) == 0) return g;
     return -1;
@@ -5975,7 +6000,7 @@ MD_API md_result md_add_group(md_model *m, const char *name, int n, const int *i
     int g, *copy;
     md_group *grp;
     md_result r;
-    if (!m || !name) return md__fail(m, MD_ERR_ARG, "md_add_group: NULL argument");
+    if (!m || !m->in || !name) return md__fail(m, MD_ERR_ARG, "md_add_group: NULL argument");
     if (!name[0] || strlen(name) >= sizeof grp->name)
         return md__fail(m, MD_ERR_ARG, "md_add_group: group name must have 1..31 characters");
     if (strncmp(name, "group", 5) == 0)
@@ -5990,12 +6015,12 @@ MD_API md_result md_add_group(md_model *m, const char *name, int n, const int *i
     if (n > 0) memcpy(copy, ids, (size_t)n * sizeof(int));
     n = md__sort_unique(copy, n);
     if (g < 0) {
-        if (m->nGroup == m->capGroup) {
-            int cap = m->capGroup ? 2 * m->capGroup : 16;
+        if (m->nGroup == m->in->capGroup) {
+            int cap = m->in->capGroup ? 2 * m->in->capGroup : 16;
             md_group *p = (md_group *)md__realloc(m->groups, (size_t)cap * sizeof *p);
             if (!p) { md__free(copy); return md__fail(m, MD_ERR_NOMEM, "md_add_group: out of memory"); }
             m->groups = p;
-            m->capGroup = cap;
+            m->in->capGroup = cap;
         }
         g = m->nGroup++;
         grp = &m->groups[g];
@@ -6155,7 +6180,7 @@ MD_API md_result md_remove_group_force(md_model *m, const char *g1, const char *
     m->forceCuts[m->nForceCut++] = c;
     /* the cut pairs leave the rows at a rebuild: now, or, if memory is
        short, at the next call that needs rows (their bonds are cut) */
-    m->needRebuild = 1;
+    m->in->needRebuild = 1;
     if (m->nBall) (void)md__rebuild(m);
     return MD_OK;
 }
@@ -6238,7 +6263,7 @@ MD_API md_result md_group_force(const md_model *m, const char *g, double f[3])
     md_real *F;
     size_t A;
     int k;
-    if (!m || !f) return MD_ERR_ARG;
+    if (!m || !m->in || !f) return MD_ERR_ARG;
     f[0] = f[1] = f[2] = 0;
     if (!grp) return MD_ERR_ARG;
     A = (size_t)m->aNum;
@@ -6257,7 +6282,7 @@ MD_API md_result md_del_element(md_model *m, int n, const int *ids, int *old2new
     unsigned char *del;
     int *o2n, e, g, k, mNew = 0, aNew, w, aOld;
     md_result r;
-    if (!m) return MD_ERR_ARG;
+    if (!m || !m->in) return MD_ERR_ARG;
     if ((r = md__check_set(m, n, ids, "md_del_element")) != MD_OK) return r;
     aOld = m->aNum;
     del = (unsigned char *)md__calloc((size_t)aOld, 1);
@@ -6291,7 +6316,7 @@ MD_API md_result md_del_group_elements(md_model *m, int n_groups, const char *co
 {
     int g, n = 0, *ids;
     md_result r;
-    if (!m || n_groups < 0 || (n_groups > 0 && !names))
+    if (!m || !m->in || n_groups < 0 || (n_groups > 0 && !names))
         return md__fail(m, MD_ERR_ARG, "md_del_group_elements: need n_groups >= 0 and names");
     for (g = 0; g < n_groups; g++) {
         md_group *grp = md__group_or_fail(m, names[g], "md_del_group_elements", &r);
@@ -6342,7 +6367,7 @@ MD_API md_result md_group2obj(const md_model *m, const char *g, md_obj *out)
 {
     const md_group *grp = md_get_group(m, g);
     int k, n;
-    if (!m || !out) return MD_ERR_ARG;
+    if (!m || !m->in || !out) return MD_ERR_ARG;
     memset(out, 0, sizeof *out);
     if (!grp) return MD_ERR_ARG;
     n = grp->n;
@@ -6382,7 +6407,7 @@ MD_API md_result md_set_group_mat(md_model *m, const char *g, int mat_id)
 MD_API md_result md_group_mat2model(md_model *m)
 {
     int g, k;
-    if (!m) return MD_ERR_ARG;
+    if (!m || !m->in) return MD_ERR_ARG;
     for (g = 0; g < m->nGroup; g++) {
         const md_group *grp = &m->groups[g];
         if (grp->mat < 0) continue;
@@ -6404,7 +6429,7 @@ MD_API md_result md_group_mat2model(md_model *m)
         for (k = 0; k < grp->n; k++) md__element_material(m, grp->ids[k], grp->mat);
     }
     md__update_virtual(m);
-    m->needPrime = 1; /* new stiffness: new forces, and the dT check again */
+    m->in->needPrime = 1; /* new stiffness: new forces, and the dT check again */
     return MD_OK;
 }
 
@@ -6703,7 +6728,7 @@ static void md__box_undo(md_model *m, double dSide, const int k[3])
     m->mNum = 0;
     md__update_virtual(m);
     m->dSide = dSide;
-    m->needRebuild = k[0]; m->needPrime = k[1]; m->overlapCheck = k[2];
+    m->in->needRebuild = k[0]; m->in->needPrime = k[1]; m->in->overlapCheck = k[2];
 }
 
 MD_API md_result md_box_build(md_model *m, const md_box_desc *desc, md_box *box)
@@ -6713,11 +6738,11 @@ MD_API md_result md_box_build(md_model *m, const md_box_desc *desc, md_box *box)
     int dims, k, keep[3];
     double top = 0, dSide0;
     md_result r;
-    if (!m || !desc || !box) return md__fail(m, MD_ERR_ARG, "md_box_build: NULL argument");
+    if (!m || !m->in || !desc || !box) return md__fail(m, MD_ERR_ARG, "md_box_build: NULL argument");
     d = *desc;
     dims = d.L > 0 ? 3 : 2;
     if ((r = md__box_check(m, &d, dims)) != MD_OK) return r;
-    dSide0 = m->dSide; keep[0] = m->needRebuild; keep[1] = m->needPrime; keep[2] = m->overlapCheck;
+    dSide0 = m->dSide; keep[0] = m->in->needRebuild; keep[1] = m->in->needPrime; keep[2] = m->in->overlapCheck;
     memset(&sample, 0, sizeof sample); memset(&plat, 0, sizeof plat); memset(&wall, 0, sizeof wall);
     r = md__box_points(&d, dims, &sample, &plat, &wall, &top) ? md__box_add(m, d.mat, dims, &sample, &plat, &wall)
                                                                : MD_ERR_NOMEM;
@@ -6776,7 +6801,7 @@ static void md__box_loads(md_model *m, const md_box *box)
 MD_API md_result md_box_set_platen_stress(md_model *m, md_box *box, int platen, double stress)
 {
     const md_group *g;
-    if (!m || !box || platen < 0 || platen > 5 || !isfinite(stress))
+    if (!m || !m->in || !box || platen < 0 || platen > 5 || !isfinite(stress))
         return md__fail(m, MD_ERR_ARG, "md_box_set_platen_stress: need a box, platen 0..5 and a finite stress");
     g = md_get_group(m, md__platen_names[platen]);
     if (stress != 0 && (!g || g->n == 0))
@@ -6788,7 +6813,7 @@ MD_API md_result md_box_set_platen_stress(md_model *m, md_box *box, int platen, 
 
 MD_API md_result md_box_set_gravity(md_model *m, md_box *box, double g)
 {
-    if (!m || !box || !isfinite(g)) return md__fail(m, MD_ERR_ARG, "md_box_set_gravity: need a box and a finite g");
+    if (!m || !m->in || !box || !isfinite(g)) return md__fail(m, MD_ERR_ARG, "md_box_set_gravity: need a box and a finite g");
     box->gravity = g;
     md__box_loads(m, box);
     return MD_OK;
@@ -6814,7 +6839,7 @@ MD_API md_result md_box_gravity_sediment(md_model *m, md_box *box, const md_sedi
     double zmin = 0, zmax = 0, x;
     int i;
     md_result r;
-    if (!m || !box) return md__fail(m, MD_ERR_ARG, "md_box_gravity_sediment: NULL argument");
+    if (!m || !m->in || !box) return md__fail(m, MD_ERR_ARG, "md_box_gravity_sediment: NULL argument");
     s = sd ? *sd : md_default_sediment(box);
     if (!(s.random_speed >= 0) || !(s.settle_rate >= 0) || !(s.g_boost >= 1) || !(s.damping_rate >= 0) ||
         !(s.random_rate >= 0 || s.random_rate == -1) || !isfinite(s.random_speed + s.settle_rate + s.g_boost +
@@ -6857,7 +6882,7 @@ MD_API md_result md_box_gravity_sediment(md_model *m, md_box *box, const md_sedi
 MD_API md_result md_box_compact(md_model *m, md_box *box, double rate, double x)
 {
     md_result r;
-    if (!m || !box || !(rate >= 0) || !(x >= 0) || !isfinite(rate) || !isfinite(x))
+    if (!m || !m->in || !box || !(rate >= 0) || !(x >= 0) || !isfinite(rate) || !isfinite(x))
         return md__fail(m, MD_ERR_ARG, "md_box_compact: need a box, rate >= 0 and x >= 0, finite");
     r = md_box_set_platen_stress(m, box, MD_TOP, -rate * box->sample_weight / md_box_face_area(box, MD_TOP));
     if (r != MD_OK) return r;
@@ -6868,7 +6893,7 @@ MD_API md_result md_box_reduce_gravity(md_model *m, md_box *box, int times)
 {
     md_result r;
     int k;
-    if (!m || !box || times < 0) return md__fail(m, MD_ERR_ARG, "md_box_reduce_gravity: need a box and times >= 0");
+    if (!m || !m->in || !box || times < 0) return md__fail(m, MD_ERR_ARG, "md_box_reduce_gravity: need a box and times >= 0");
     for (k = 0; k < times; k++) {
         if ((r = md_box_set_gravity(m, box, box->gravity / 10)) != MD_OK) return r;
         if ((r = md_step(m, 200)) != MD_OK) return r;
@@ -6885,7 +6910,7 @@ static md_result md__balance_bonded(md_model *m, double x, int friction, const c
     double dt;
     int e;
     md_result r;
-    if (!m || !(x >= 0) || !isfinite(x)) return md__fail(m, MD_ERR_ARG, "%s: x must be >= 0 and finite", fn);
+    if (!m || !m->in || !(x >= 0) || !isfinite(x)) return md__fail(m, MD_ERR_ARG, "%s: x must be >= 0 and finite", fn);
     if (m->mNum == 0) return md__fail(m, MD_ERR_STATE, "%s: no active elements", fn);
     dt = md_standard_dt(m);
     if (!(dt > 0)) return md__fail(m, MD_ERR_STATE, "%s: no active element with mass and stiffness", fn);
@@ -7016,7 +7041,7 @@ static double md__layer_gap(const md_real *P, int *set[6], const int nset[6], in
 static md_result md__load_check(md_model *m, md_box *box, const md_load_desc *d, md_load_result *out)
 {
     const md_group *smp, *plat, *bot;
-    if (!m || !box || !d || !out) return md__fail(m, MD_ERR_ARG, "md_box_load_test: NULL argument");
+    if (!m || !m->in || !box || !d || !out) return md__fail(m, MD_ERR_ARG, "md_box_load_test: NULL argument");
     smp = md_get_group(m, "sample"); plat = md_get_group(m, "topPlaten"); bot = md_get_group(m, "botB");
     if (!smp || !plat || !bot || smp->n < 8 || plat->n == 0 || bot->n == 0)
         return md__fail(m, MD_ERR_STATE, "md_box_load_test: needs a box of type topPlaten with a sample");
@@ -7157,7 +7182,7 @@ MD_API md_result md_block_test(const md_block_test_desc *t, md_load_result *out,
 static md_result md__ensure_clump(md_model *m)
 {
     if (m->nClump) return MD_OK;
-    m->nClump = (md_real *)md__calloc((size_t)m->capM * m->nCol, sizeof(md_real));
+    m->nClump = (md_real *)md__calloc((size_t)m->in->capM * m->nCol, sizeof(md_real));
     return m->nClump ? MD_OK : MD_ERR_NOMEM;
 }
 
@@ -7166,7 +7191,7 @@ MD_API md_result md_set_clump(md_model *m, int n, const int *ids)
     unsigned char *in = NULL;
     md_result r;
     int i, s, W, had_bonds;
-    if (!m) return MD_ERR_ARG;
+    if (!m || !m->in) return MD_ERR_ARG;
     if (ids && (r = md__check_set(m, n, ids, "md_set_clump")) != MD_OK) return r;
     if (ids && !(in = md__mask(m, n, ids))) return md__fail(m, MD_ERR_NOMEM, "md_set_clump: out of memory");
     had_bonds = m->bFilter != NULL;
@@ -7198,7 +7223,7 @@ MD_API md_result md_set_clump(md_model *m, int n, const int *ids)
             if (m->nFsX) m->nFsX[a] = m->nFsY[a] = m->nFsZ[a] = 0;
         }
     md__free(in);
-    m->needPrime = 1;
+    m->in->needPrime = 1;
     return MD_OK;
 }
 
@@ -7216,7 +7241,7 @@ MD_API md_result md_create_clump(md_model *m, int n, const int *ids, double dist
     unsigned char *in = NULL, *used = NULL;
     unsigned st = seed * 2654435761u + 12345u;
     md_result r;
-    if (!m) return MD_ERR_ARG;
+    if (!m || !m->in) return MD_ERR_ARG;
     if (ids && (r = md__check_set(m, n, ids, "md_create_clump")) != MD_OK) return r;
     if (!(distribRate >= 0 && distribRate <= 1))
         return md__fail(m, MD_ERR_ARG, "md_create_clump: distribRate %g must be in [0, 1]", distribRate);
@@ -7875,7 +7900,7 @@ static int md__shown(const md_model *m, const md_view *v, int e)
 static md_result md__view_check(md_model *m, const md_view *v, const char *fn)
 {
     double dl = v ? v->dir[0] * v->dir[0] + v->dir[1] * v->dir[1] + v->dir[2] * v->dir[2] : 0;
-    if (!m || !v) return md__fail(m, MD_ERR_ARG, "%s: NULL argument", fn);
+    if (!m || !m->in || !v) return md__fail(m, MD_ERR_ARG, "%s: NULL argument", fn);
     if (v->width < 16 || v->height < 16 || v->width > 16384 || v->height > 16384)
         return md__fail(m, MD_ERR_ARG, "%s: picture %d x %d must be 16 .. 16384 pixels a side", fn, v->width, v->height);
     if (!(dl > 0) || !isfinite(dl)) return md__fail(m, MD_ERR_ARG, "%s: view direction must be a nonzero vector", fn);
@@ -8260,7 +8285,7 @@ MD_API md_result md_render_file(md_model *m, const md_view *v, const char *path)
 {
     md_image img;
     md_result r;
-    if (!m || !v || !path) return md__fail(m, MD_ERR_ARG, "md_render_file: NULL argument");
+    if (!m || !m->in || !v || !path) return md__fail(m, MD_ERR_ARG, "md_render_file: NULL argument");
     memset(&img, 0, sizeof img);
     r = md_render(m, v, &img, NULL);
     if (r == MD_OK) r = md__image_write(m, &img, path, "md_render_file");
@@ -8285,7 +8310,7 @@ MD_API md_result md_frames_write(md_model *m, md_frames *f)
     md_image img;
     double range[2];
     md_result r;
-    if (!m || !f) return md__fail(m, MD_ERR_ARG, "md_frames_write: NULL argument");
+    if (!m || !m->in || !f) return md__fail(m, MD_ERR_ARG, "md_frames_write: NULL argument");
     snprintf(path, sizeof path, "%s%04d%s", f->prefix, f->next, f->suffix);
     memset(&img, 0, sizeof img);
     r = md_render(m, &f->view, &img, range);
@@ -8343,7 +8368,7 @@ MD_API md_result md_history_record(md_model *m, md_history *h, const double *use
     md_energies e;
     double *row;
     int k;
-    if (!m || !h || h->nCol < MD_H_BUILTIN || h->nCol > MD_HISTORY_MAX_COLUMNS)
+    if (!m || !m->in || !h || h->nCol < MD_H_BUILTIN || h->nCol > MD_HISTORY_MAX_COLUMNS)
         return md__fail(m, MD_ERR_ARG, "md_history_record: NULL argument or history not initialised");
     if (h->nRow == h->capRow) {
         int64_t cap = h->capRow ? 2 * h->capRow : 256;
@@ -8374,7 +8399,7 @@ MD_API md_result md_history_run(md_model *m, md_history *h, int64_t n, md_histor
     double vals[MD_HISTORY_MAX_COLUMNS];
     int64_t done = 0;
     md_result r;
-    if (!m || !h || n < 0 || h->every < 1) return md__fail(m, MD_ERR_ARG, "md_history_run: bad arguments");
+    if (!m || !m->in || !h || n < 0 || h->every < 1) return md__fail(m, MD_ERR_ARG, "md_history_run: bad arguments");
     memset(vals, 0, sizeof vals);
     if (fn) fn(m, user, vals); /* a row before the first step: curves start at the start */
     if ((r = md_history_record(m, h, vals)) != MD_OK) return r;
@@ -8611,7 +8636,7 @@ MD_API md_result md_write_vtk(md_model *m, const char *path, const md_reference 
     int e, n, f, i, s;
     int64_t nb;
     md_result r;
-    if (!m || !path) return md__fail(m, MD_ERR_ARG, "md_write_vtk: NULL argument");
+    if (!m || !m->in || !path) return md__fail(m, MD_ERR_ARG, "md_write_vtk: NULL argument");
     if ((r = md__all_fields(m, ref, &val, "md_write_vtk")) != MD_OK) return r;
     fp = fopen(path, "w");
     if (!fp) { md__free(val); return md__fail(m, MD_ERR_IO, "md_write_vtk: cannot open '%s'", path); }
@@ -8657,7 +8682,7 @@ MD_API md_result md_write_csv(md_model *m, const char *path, const md_reference 
     double *val;
     int e, n, f;
     md_result r;
-    if (!m || !path) return md__fail(m, MD_ERR_ARG, "md_write_csv: NULL argument");
+    if (!m || !m->in || !path) return md__fail(m, MD_ERR_ARG, "md_write_csv: NULL argument");
     if ((r = md__all_fields(m, ref, &val, "md_write_csv")) != MD_OK) return r;
     fp = fopen(path, "w");
     if (!fp) { md__free(val); return md__fail(m, MD_ERR_IO, "md_write_csv: cannot open '%s'", path); }
@@ -8822,15 +8847,15 @@ static void md__ckw_modl(md__buf *b, const md_model *m)
     md__buf_le(b, (uint64_t)m->nCol, 8); md__buf_le(b, (uint64_t)m->dims, 8);
     md__buf_le(b, (uint64_t)m->shear, 8); md__buf_le(b, (uint64_t)m->track_energy, 8);
     md__buf_le(b, (uint64_t)m->rebuild_every_step, 8); md__buf_le(b, (uint64_t)m->step, 8);
-    md__buf_le(b, (uint64_t)m->needRebuild, 8); md__buf_le(b, (uint64_t)m->anyMoved, 8);
+    md__buf_le(b, (uint64_t)m->in->needRebuild, 8); md__buf_le(b, (uint64_t)m->in->anyMoved, 8);
     md__buf_le(b, (uint64_t)m->nRebuild, 8);
     /* appended after version 1's eleven: settings that change how md_step
        goes on (the watchdog's dT check runs on dtChecked, a pending prime
        recomputes accelerations, the reference kernel rounds differently).
        Flags are written as 0/1 so that the reader can insist on that. */
     md__buf_le(b, (uint64_t)(m->watchdog != 0), 8); md__buf_le(b, (uint64_t)(m->domain_on != 0), 8);
-    md__buf_le(b, (uint64_t)(m->reference_kernel != 0), 8); md__buf_le(b, (uint64_t)(m->needPrime != 0), 8);
-    md__buf_le(b, (uint64_t)m->dtChecked, 8);
+    md__buf_le(b, (uint64_t)(m->reference_kernel != 0), 8); md__buf_le(b, (uint64_t)(m->in->needPrime != 0), 8);
+    md__buf_le(b, (uint64_t)m->in->dtChecked, 8);
     md__buf_le(b, (uint64_t)m->contact_law, 8); /* section 8 */
     md__buf_le(b, MD__CK_MODL_DBLS, 4);
     md__buf_le(b, md__dbits(m->dT), 8); md__buf_le(b, md__dbits(m->dSide), 8);
@@ -8838,7 +8863,7 @@ static void md__ckw_modl(md__buf *b, const md_model *m)
     md__buf_le(b, md__dbits(m->damping_rate), 8); md__buf_le(b, md__dbits(m->time), 8);
     md__buf_le(b, md__dbits(m->energy0), 8);
     for (k = 0; k < 6; k++) md__buf_le(b, md__dbits(m->domain[k]), 8); /* appended, like the integers */
-    md__buf_le(b, md__dbits(m->dtCheckedValue), 8);
+    md__buf_le(b, md__dbits(m->in->dtCheckedValue), 8);
     md__buf_le(b, md__dbits(m->overlap_limit), 8); /* section 10 */
     md__buf_le(b, md__dbits(m->impact_speed), 8);  /* section 10's Hertz time step */
 }
@@ -8911,7 +8936,7 @@ MD_API md_result md_checkpoint_write(md_model *m, md_write_fn write, void *user)
     md__buf b;
     md__field f[MD__MAX_FIELDS];
     int n;
-    if (!m || !write) return md__fail(m, MD_ERR_ARG, "md_checkpoint_write: NULL argument");
+    if (!m || !m->in || !write) return md__fail(m, MD_ERR_ARG, "md_checkpoint_write: NULL argument");
     memset(&w, 0, sizeof w);
     memset(&b, 0, sizeof b);
     w.write = write; w.user = user;
@@ -8939,7 +8964,7 @@ MD_API md_result md_checkpoint_save(md_model *m, const char *path)
     char tmp[1024];
     FILE *fp;
     md_result r;
-    if (!m || !path) return md__fail(m, MD_ERR_ARG, "md_checkpoint_save: NULL argument");
+    if (!m || !m->in || !path) return md__fail(m, MD_ERR_ARG, "md_checkpoint_save: NULL argument");
     if (strlen(path) + 5 > sizeof tmp) return md__fail(m, MD_ERR_ARG, "md_checkpoint_save: path too long");
     snprintf(tmp, sizeof tmp, "%s.tmp", path);
     fp = fopen(tmp, "wb");
@@ -9069,13 +9094,13 @@ static int md__ck_modl(md__ckl *L, const unsigned char *p, uint64_t len)
     t->aNum = (int)v[0]; t->mNum = (int)v[1]; t->nCol = (int)v[2]; t->dims = (int)v[3];
     t->shear = (int)v[4]; t->track_energy = (int)v[5]; t->rebuild_every_step = (int)v[6];
     if (v[11] > 1 || v[12] > 1 || v[13] > 1 || v[14] > 1) return md__ck_bad(L, "MODL chunk: a flag is not 0 or 1");
-    t->step = (int64_t)v[7]; t->needRebuild = (int)v[8]; t->anyMoved = (int)v[9]; t->nRebuild = (int)v[10];
+    t->step = (int64_t)v[7]; t->in->needRebuild = (int)v[8]; t->in->anyMoved = (int)v[9]; t->nRebuild = (int)v[10];
     t->watchdog = (int)v[11]; t->domain_on = (int)v[12]; t->reference_kernel = (int)v[13];
-    t->needPrime = (int)v[14]; t->dtChecked = (int64_t)v[15];
+    t->in->needPrime = (int)v[14]; t->in->dtChecked = (int64_t)v[15];
     t->dT = dv[0]; t->dSide = dv[1]; t->dSide_rate = dv[2]; t->gravity = dv[3];
     t->damping_rate = dv[4]; t->time = dv[5]; t->energy0 = dv[6];
     for (k = 0; k < 6; k++) t->domain[k] = dv[7 + k];
-    t->dtCheckedValue = dv[13];
+    t->in->dtCheckedValue = dv[13];
     /* an active domain is what md_set_domain accepts; an inactive one is
        kept bit for bit, whatever it holds */
     for (k = 0; t->domain_on && k < 3; k++)
@@ -9094,8 +9119,8 @@ static int md__ck_modl(md__ckl *L, const unsigned char *p, uint64_t len)
     need += v[1] * md__table_bytes(f, md__m_fields(t, f));
     if (need > left) return md__ck_bad(L, "counts (aNum %d, mNum %d) need %llu bytes, the file has %llu left",
                                        t->aNum, t->mNum, (unsigned long long)need, (unsigned long long)left);
-    t->capA = t->aNum > 16 ? t->aNum : 16;
-    t->capM = t->mNum > 16 ? t->mNum : 16;
+    t->in->capA = t->aNum > 16 ? t->aNum : 16;
+    t->in->capM = t->mNum > 16 ? t->mNum : 16;
     L->have_modl = 1;
     return 1;
 }
@@ -9145,7 +9170,7 @@ static int md__ck_crks(md__ckl *L, const unsigned char *p, uint64_t len)
         c->step = (int64_t)md__unle(e + 12, 8);
         c->x = md__bitsd(md__unle(e + 20, 8)); c->y = md__bitsd(md__unle(e + 28, 8)); c->z = md__bitsd(md__unle(e + 36, 8));
     }
-    L->t.nCrack = L->t.capCrack = (int64_t)n;
+    L->t.nCrack = L->t.in->capCrack = (int64_t)n;
     return 1;
 }
 
@@ -9198,7 +9223,7 @@ static int md__ck_grps(md__ckl *L, const unsigned char *p, uint64_t len)
                                               (unsigned long long)n, (unsigned long long)len);
     t->groups = (md_group *)md__calloc((size_t)(n ? n : 1), sizeof(md_group));
     if (!t->groups) return md__ck_nomem(L, "");
-    t->capGroup = (int)n;
+    t->in->capGroup = (int)n;
     for (k = 0; k < n; k++) {
         md_group *g = &t->groups[k];
         uint64_t cnt, q, nl;
@@ -9279,11 +9304,11 @@ static int md__ck_array(md__ckl *L, uint64_t len)
     if (!md__ckr_read(&L->r, h, 12)) return md__ck_bad(L, "ARAY chunk '%s' cut short", name);
     size = md__unle(h, 4);
     count = md__unle(h + 4, 8);
-    if (table == 'a') { n = md__a_fields(t, f); want = (uint64_t)t->aNum; cap = (uint64_t)t->capA; }
-    else if (table == 'm') { n = md__m_fields_opt(t, f, 1); want = (uint64_t)t->mNum; cap = (uint64_t)t->capM; }
+    if (table == 'a') { n = md__a_fields(t, f); want = (uint64_t)t->aNum; cap = (uint64_t)t->in->capA; }
+    else if (table == 'm') { n = md__m_fields_opt(t, f, 1); want = (uint64_t)t->mNum; cap = (uint64_t)t->in->capM; }
     else if (table == 's') {
         n = md__slot_fields(t, f, 1);
-        want = (uint64_t)t->mNum * (uint64_t)t->nCol; cap = (uint64_t)t->capM * (uint64_t)t->nCol;
+        want = (uint64_t)t->mNum * (uint64_t)t->nCol; cap = (uint64_t)t->in->capM * (uint64_t)t->nCol;
     } else return md__ck_bad(L, "array '%s' in an unknown table", name);
     for (k = 0; k < n && hit < 0; k++)
         if (strcmp(f[k].name, name) == 0 && md__occurrence(f, k) == occ) hit = k;
@@ -9357,8 +9382,8 @@ static int md__ck_settings(md__ckl *L)
     L->bad_at = L->at_modl;
     if (!(t->dT >= 0) || !isfinite(t->dT) || !(t->dSide >= 0) || !(t->dSide <= 100 * MD_MAX_RADIUS) ||
         !(t->dSide_rate > 0 && t->dSide_rate <= 100) || !isfinite(t->gravity) || !(t->damping_rate >= 0) ||
-        !isfinite(t->damping_rate) || !isfinite(t->time) || !isfinite(t->energy0) || !(t->dtCheckedValue >= 0) ||
-        !isfinite(t->dtCheckedValue) || t->step < 0 || t->dtChecked < 0 || t->dtChecked > t->step)
+        !isfinite(t->damping_rate) || !isfinite(t->time) || !isfinite(t->energy0) || !(t->in->dtCheckedValue >= 0) ||
+        !isfinite(t->in->dtCheckedValue) || t->step < 0 || t->in->dtChecked < 0 || t->in->dtChecked > t->step)
         return md__ck_bad(L, "MODL chunk: dT, dSide, dSide_rate, gravity, damping, time, energy or the step count "
                              "not finite or out of range");
     L->bad_at = L->at_mats;
@@ -9585,7 +9610,8 @@ static md_result md__ck_load(md_model *m, md__ckl *L, const char *fn)
     /* parsed into a model of its own and swapped in only when complete and
        valid: a refusal leaves m exactly as it was */
     L->t.log = NULL; /* messages go to m, once, below */
-    ok = md__ck_parse(L);
+    L->t.in = (struct md__state *)md__calloc(1, sizeof *L->t.in);
+    ok = L->t.in ? md__ck_parse(L) : md__ck_nomem(L, "");
     if (!ok) {
         md_result r = L->r.io_error ? MD_ERR_IO : L->nomem ? MD_ERR_NOMEM : MD_ERR_FORMAT;
         md_model_free(&L->t);

@@ -27,10 +27,10 @@ static void td_h_settings(uint64_t *h, const md_model *m)
     int k;
     TD_H(h, m->aNum); TD_H(h, m->mNum); TD_H(h, m->dims); TD_H(h, m->shear); TD_H(h, m->track_energy);
     TD_H(h, m->rebuild_every_step); TD_H(h, m->reference_kernel); TD_H(h, m->watchdog);
-    TD_H(h, m->domain_on); TD_H(h, m->contact_law); TD_H(h, m->overlapCheck); TD_H(h, m->needPrime);
-    TD_H(h, m->anyMoved); TD_H(h, m->dT); TD_H(h, m->dSide); TD_H(h, m->dSide_rate); TD_H(h, m->gravity);
+    TD_H(h, m->domain_on); TD_H(h, m->contact_law); TD_H(h, m->in->overlapCheck); TD_H(h, m->in->needPrime);
+    TD_H(h, m->in->anyMoved); TD_H(h, m->dT); TD_H(h, m->dSide); TD_H(h, m->dSide_rate); TD_H(h, m->gravity);
     TD_H(h, m->damping_rate); TD_H(h, m->overlap_limit); TD_H(h, m->step); TD_H(h, m->time);
-    TD_H(h, m->energy0); TD_H(h, m->dtChecked); TD_H(h, m->dtCheckedValue);
+    TD_H(h, m->energy0); TD_H(h, m->in->dtChecked); TD_H(h, m->in->dtCheckedValue);
     for (k = 0; k < 6; k++) TD_H(h, m->domain[k]);
     TD_H(h, m->nMat);
     for (k = 0; k < m->nMat; k++) {

@@ -154,7 +154,7 @@ static void fz_before(fz *F)
     F->m.error[0] = 0;
     if (!fc_bytes(&F->m, &F->before)) fz_fail(F, "digest before the call: %s", F->m.error);
     F->before_digest = td_digest(&F->m);
-    F->before_overlap = F->m.overlapCheck;
+    F->before_overlap = F->m.in->overlapCheck;
 }
 
 static int fz_same_as_before(fz *F)
@@ -169,11 +169,11 @@ static int fz_same_as_before(fz *F)
         return F->x1.n == F->x2.n && memcmp(F->x1.p, F->x2.p, F->x1.n) == 0;
     if (!F->stopped) return 0;
     {
-        const int now = F->m.overlapCheck;
+        const int now = F->m.in->overlapCheck;
         uint64_t d;
-        F->m.overlapCheck = F->before_overlap;
+        F->m.in->overlapCheck = F->before_overlap;
         d = td_digest(&F->m);
-        F->m.overlapCheck = now;
+        F->m.in->overlapCheck = now;
         return d == F->before_digest;
     }
 }

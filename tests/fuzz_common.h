@@ -49,11 +49,11 @@ static int fc_invariants(md_model *m, int finite, char *why, size_t nwhy)
     size_t e, cnt, cap;
 #define FC_BAD(...) do { snprintf(why, nwhy, __VA_ARGS__); return 0; } while (0)
     if (m->aNum < 1 || m->mNum < 0 || m->mNum > m->aNum - 1 || W < 1) FC_BAD("counts aNum %d mNum %d nCol %d", m->aNum, m->mNum, W);
-    if (m->capA < m->aNum || m->capM < m->mNum) FC_BAD("capacities capA %d capM %d below the counts", m->capA, m->capM);
+    if (m->in->capA < m->aNum || m->in->capM < m->mNum) FC_BAD("capacities capA %d capM %d below the counts", m->in->capA, m->in->capM);
     /* every array at least its capacity, aligned for its type */
     for (t = 0; t < 3; t++) {
         n = t == 0 ? md__a_fields(m, f) : t == 1 ? md__m_fields(m, f) : md__slot_fields(m, f, 0);
-        cap = t == 0 ? (size_t)m->capA : t == 1 ? (size_t)m->capM : (size_t)m->capM * W;
+        cap = t == 0 ? (size_t)m->in->capA : t == 1 ? (size_t)m->in->capM : (size_t)m->in->capM * W;
         cnt = t == 0 ? (size_t)m->aNum : t == 1 ? (size_t)m->mNum : (size_t)m->mNum * W;
         for (k = 0; k < n; k++) {
             const void *p = md__fget(f[k]);
@@ -69,11 +69,11 @@ static int fc_invariants(md_model *m, int finite, char *why, size_t nwhy)
             }
         }
     }
-    if (m->mVFX && fc_alloc_size(m->mVFX) < (size_t)m->capM * sizeof(md_real)) FC_BAD("mVFX too small");
+    if (m->mVFX && fc_alloc_size(m->mVFX) < (size_t)m->in->capM * sizeof(md_real)) FC_BAD("mVFX too small");
     /* nMirror and nSpan are derived: current whenever the rows are (a
        pending rebuild refreshes them before anything reads them) */
-    if (m->nMirror && !m->needRebuild &&
-        (fc_alloc_size(m->nMirror) < (size_t)m->mNum * W || fc_alloc_size(m->nSpan) < 2 * (size_t)m->mNum))
+    if (m->in->nMirror && !m->in->needRebuild &&
+        (fc_alloc_size(m->in->nMirror) < (size_t)m->mNum * W || fc_alloc_size(m->in->nSpan) < 2 * (size_t)m->mNum))
         FC_BAD("nMirror / nSpan too small");
     if (finite) {
         for (e = 0; e < (size_t)v; e++) {
@@ -114,8 +114,8 @@ static int fc_invariants(md_model *m, int finite, char *why, size_t nwhy)
                     size_t b;
                     if (q < 0) FC_BAD("row %d lists %d, row %d does not list %d", i, j, j, i);
                     b = (size_t)j * W + q;
-                    if (m->nMirror && !m->needRebuild && (m->nMirror[a] != q || m->nSpan[2 * (size_t)i] != md__lower_bound(row, W, i + 1) ||
-                                       m->nSpan[2 * (size_t)i + 1] != md__lower_bound(row, W, v)))
+                    if (m->in->nMirror && !m->in->needRebuild && (m->in->nMirror[a] != q || m->in->nSpan[2 * (size_t)i] != md__lower_bound(row, W, i + 1) ||
+                                       m->in->nSpan[2 * (size_t)i + 1] != md__lower_bound(row, W, v)))
                         FC_BAD("nMirror / nSpan of row %d slot %d stale", i, s);
                     if (m->nFnX[b] != -m->nFnX[a] || m->nFnY[b] != -m->nFnY[a] || m->nFnZ[b] != -m->nFnZ[a] ||
                         (m->nFsX && (m->nFsX[b] != -m->nFsX[a] || m->nFsY[b] != -m->nFsY[a] || m->nFsZ[b] != -m->nFsZ[a])) ||

@@ -452,16 +452,16 @@ static int tf_models_equal(md_model *a, md_model *b, char *why, size_t nwhy)
     if (a->aNum != b->aNum || a->mNum != b->mNum || a->nCol != b->nCol || a->step != b->step ||
         memcmp(&a->time, &b->time, sizeof a->time) || memcmp(&a->dT, &b->dT, sizeof a->dT) ||
         memcmp(&a->energy0, &b->energy0, sizeof a->energy0) || a->nMat != b->nMat || a->nCrack != b->nCrack ||
-        a->needRebuild != b->needRebuild || a->dims != b->dims || memcmp(&a->dSide, &b->dSide, sizeof a->dSide)) {
+        a->in->needRebuild != b->in->needRebuild || a->dims != b->dims || memcmp(&a->dSide, &b->dSide, sizeof a->dSide)) {
         snprintf(why, nwhy, "counts or scalars differ");
         return 0;
     }
     /* the settings that came after version 1 of the format */
     if (a->watchdog != b->watchdog || a->domain_on != b->domain_on || memcmp(a->domain, b->domain, sizeof a->domain) ||
-        a->reference_kernel != b->reference_kernel || a->needPrime != b->needPrime || a->dtChecked != b->dtChecked ||
-        memcmp(&a->dtCheckedValue, &b->dtCheckedValue, sizeof a->dtCheckedValue) || a->shear != b->shear ||
+        a->reference_kernel != b->reference_kernel || a->in->needPrime != b->in->needPrime || a->in->dtChecked != b->in->dtChecked ||
+        memcmp(&a->in->dtCheckedValue, &b->in->dtCheckedValue, sizeof a->in->dtCheckedValue) || a->shear != b->shear ||
         a->track_energy != b->track_energy || a->rebuild_every_step != b->rebuild_every_step ||
-        a->anyMoved != b->anyMoved || a->nRebuild != b->nRebuild ||
+        a->in->anyMoved != b->in->anyMoved || a->nRebuild != b->nRebuild ||
         memcmp(&a->gravity, &b->gravity, sizeof a->gravity) || memcmp(&a->damping_rate, &b->damping_rate, 8) ||
         memcmp(&a->dSide_rate, &b->dSide_rate, 8)) {
         snprintf(why, nwhy, "settings differ");
@@ -626,18 +626,18 @@ static void test_checkpoint_groups(void)
     }
     CHECK(before > 0, "the two groups touch before the cut (%d slots)", before);
     tf_add_groups(&a);
-    CHECK(a.nGroup == 4 && a.nForceCut == 1 && tf_pairs_between(&a, "upper", "lower") == 0 && a.needPrime == 1,
-          "groups (%d), one cut (%d), no pairs across it, a prime pending (%d)", a.nGroup, a.nForceCut, a.needPrime);
+    CHECK(a.nGroup == 4 && a.nForceCut == 1 && tf_pairs_between(&a, "upper", "lower") == 0 && a.in->needPrime == 1,
+          "groups (%d), one cut (%d), no pairs across it, a prime pending (%d)", a.nGroup, a.nForceCut, a.in->needPrime);
     /* settings away from their defaults, so the loaded values cannot be
        defaults by luck */
     md_set_domain(&a, lo, hi);
-    a.dtChecked = a.step - 3;
-    a.dtCheckedValue = a.dT * 0.5;
+    a.in->dtChecked = a.step - 3;
+    a.in->dtCheckedValue = a.dT * 0.5;
     CHECK(md_checkpoint_write(&a, tf_sink_write, &s) == MD_OK, "write: %s", a.error);
     md_model_init(&b, NULL);
     CHECK(md_checkpoint_load_memory(&b, s.p, s.n) == MD_OK, "load: %s", b.error);
     CHECK(tf_models_equal(&a, &b, why, sizeof why), "loaded = saved, groups element by element: %s", why);
-    CHECK(b.domain_on == 1 && b.watchdog == 1 && b.needPrime == 1 && b.dtChecked == a.step - 3, "settings loaded");
+    CHECK(b.domain_on == 1 && b.watchdog == 1 && b.in->needPrime == 1 && b.in->dtChecked == a.step - 3, "settings loaded");
     CHECK(md_checkpoint_write(&b, tf_sink_write, &s2) == MD_OK && s2.n == s.n && memcmp(s.p, s2.p, s.n) == 0,
           "saving the loaded model gives the same bytes");
     /* protection and group materials act in the loaded model */

@@ -84,9 +84,9 @@ static void test_hostile_width(void)
     for (k = 0; k < 3; k++) CHECK(th_row(&m, 4, 0.0099, 0.0099 * k, MD_MODEL) == MD_OK, "add: %s", m.error);
     md_set_standard_dt(&m);
     CHECK(md_step(&m, 5) == MD_OK, "step: %s", m.error);
-    CHECK(m.nCol > 1 && fc_alloc_size(m.bFilter) >= (size_t)m.capM * m.nCol &&
-              fc_alloc_size(m.nBondRate) >= (size_t)m.capM * m.nCol * sizeof(md_real),
-          "bond arrays of %zu / %zu bytes for %d x %d slots", fc_alloc_size(m.bFilter), fc_alloc_size(m.nBondRate), m.capM, m.nCol);
+    CHECK(m.nCol > 1 && fc_alloc_size(m.bFilter) >= (size_t)m.in->capM * m.nCol &&
+              fc_alloc_size(m.nBondRate) >= (size_t)m.in->capM * m.nCol * sizeof(md_real),
+          "bond arrays of %zu / %zu bytes for %d x %d slots", fc_alloc_size(m.bFilter), fc_alloc_size(m.nBondRate), m.in->capM, m.nCol);
     th_ok(&m, "after the step");
     /* all actives gone: the width of no rows is 1, and the file loads */
     for (k = 0; m.aNum > 1 && k < 20; k++) md_del_element(&m, 1, (const int[]){0}, NULL);
@@ -214,7 +214,7 @@ static void test_hostile_derived(void)
         fc_bytes(&m, &s);
         md_model_init(&t, NULL);
         CHECK(md_checkpoint_load_memory(&t, s.p, s.n) == MD_OK && !t.contact_fn, "loaded: %s", t.error);
-        t.needPrime = 1;
+        t.in->needPrime = 1;
         CHECK(md_move_elements(&t, 1, (const int[]){0}, &d, &z0, &z0) == MD_ERR_STATE && strstr(t.error, "callback"),
               "a move without the callback: %s", t.error);
         md_model_free(&t);
@@ -261,7 +261,7 @@ static void test_hostile_overlap(void)
     th_model(&m, 3);
     th_row(&m, 4, 0.006, 0, MD_MODEL); /* overlaps of 0.8 R */
     th_snap(&m, &a);
-    CHECK(m.needRebuild && md_check_overlaps(&m, 0.25, &i, &j, &ratio) == MD_ERR_STATE && i == 0 && j == 1,
+    CHECK(m.in->needRebuild && md_check_overlaps(&m, 0.25, &i, &j, &ratio) == MD_ERR_STATE && i == 0 && j == 1,
           "refused: %s", m.error);
     th_snap(&m, &b);
     CHECK(fc_bytes_rebuilt(a.p, a.n, &ra) && fc_bytes_rebuilt(b.p, b.n, &rb) && ra.n == rb.n && memcmp(ra.p, rb.p, ra.n) == 0,
@@ -592,6 +592,31 @@ static void test_hostile_overflow(void)
     free(ck.p);
 }
 
+/* A model md_model_init did not make (zeroed) or one md_model_free
+   emptied has no private state: every call refuses (no crash), and
+   md_model_free may be called again. */
+static void test_hostile_dead_model(void)
+{
+    md_model m;
+    md_energies e;
+    md_real x[1] = {0}, r[1] = {0.005};
+    md_obj o = {1, x, x, x, r, NULL};
+    const int id[1] = {0};
+    int k;
+    TEST("hostile: a zeroed or freed model refuses every call, md_model_free twice is safe");
+    for (k = 0; k < 2; k++) {
+        if (k == 0) memset(&m, 0, sizeof m);
+        else { th_model(&m, 3); md_model_free(&m); }
+        CHECK(md_step(&m, 1) != MD_OK && md_add_elements(&m, &o, 0, MD_MODEL, NULL) != MD_OK &&
+              md_set_nearby_ball(&m) != MD_OK && md_energy(&m, &e) != MD_OK && md_connect_all(&m, 0) != MD_OK &&
+              md_add_group(&m, "a", 1, id) != MD_OK && md_define_wall_element(&m, 1, id, NULL) != MD_OK &&
+              md_set_standard_dt(&m) != MD_OK && md_energy_reset(&m) != MD_OK && md_del_element(&m, 1, id, NULL) != MD_OK,
+              "%s model: calls refused", k ? "a freed" : "a zeroed");
+        md_model_free(&m);
+        md_model_free(&m);
+    }
+}
+
 static void run_hostile_tests(void)
 {
     test_hostile_renumber();
@@ -607,5 +632,6 @@ static void run_hostile_tests(void)
     test_hostile_builders();
     test_hostile_padding();
     test_hostile_overflow();
+    test_hostile_dead_model();
     test_hostile_corpus();
 }

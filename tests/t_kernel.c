@@ -413,7 +413,7 @@ static void test_uniform_shortcut(void)
     /* md_step alone: no moves, so the kernel takes the shortcut (it is
        compiled only into the variants without clumps or moves) */
     CHECK(md_step(&f, 300) == MD_OK && md_step(&r, 300) == MD_OK, "run: %s / %s", f.error, r.error);
-    CHECK(f.uniformK == 1, "one material, but the shortcut is off");
+    CHECK(f.in->uniformK == 1, "one material, but the shortcut is off");
     CHECK(tk_same(&f, &r), "fast (shortcut) and reference differ");
     /* the element with the most contact slots, so the change matters */
     for (e = 0, i = 1; i < f.mNum; i++)
@@ -422,7 +422,7 @@ static void test_uniform_shortcut(void)
     f.aKN[e] *= 1.5; r.aKN[e] *= 1.5;
     f.aKS[e] *= 0.5; r.aKS[e] *= 0.5;
     CHECK(md_step(&f, 300) == MD_OK && md_step(&r, 300) == MD_OK, "run on: %s / %s", f.error, r.error);
-    CHECK(f.uniformK == 0, "element %d is stiffer, but the shortcut is still on", e);
+    CHECK(f.in->uniformK == 0, "element %d is stiffer, but the shortcut is still on", e);
     CHECK(tk_same(&f, &r), "fast and reference differ after the change");
     md_model_free(&f);
     md_model_free(&r);

@@ -193,7 +193,7 @@ static void test_step_stops(void)
     h = tc_digest(&a); s0 = a.step; dt = a.dT;
     a.dT = 5 * md_element_period(&a, 0) / 50;
     r = md_step(&a, 10);
-    CHECK(r == MD_ERR_UNSTABLE && a.step == s0 && tc_digest(&a) == h && a.dtCheckedValue == dt,
+    CHECK(r == MD_ERR_UNSTABLE && a.step == s0 && tc_digest(&a) == h && a.in->dtCheckedValue == dt,
           "a refused dT: %s, %lld steps, model %s", md_result_string(r), (long long)(a.step - s0),
           tc_digest(&a) == h ? "as it was" : "changed");
     CHECK(md_step(&a, 10) == MD_ERR_UNSTABLE && a.step == s0, "a refused dT is refused again at the next call");
@@ -203,7 +203,7 @@ static void test_step_stops(void)
     md_set_nearby_ball(&a); /* the rows md_step would build first (derived state) */
     h = tc_digest(&a); s0 = a.step;
     r = md_step(&a, 10);
-    CHECK(r == MD_ERR_STATE && a.step == s0 && tc_digest(&a) == h && !a.overlapCheck,
+    CHECK(r == MD_ERR_STATE && a.step == s0 && tc_digest(&a) == h && !a.in->overlapCheck,
           "the overlap check: %s, %lld steps", md_result_string(r), (long long)(a.step - s0));
     md_model_free(&a);
     /* the watchdog inside a call: element 0 leaves the domain at some step;

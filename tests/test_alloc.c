@@ -107,11 +107,11 @@ static int ta_blocks(md_model *m)
     md__field f[MD__MAX_FIELDS];
     int n, k, ok = 1;
     n = md__a_fields(m, f);
-    for (k = 0; k < n; k++) ok &= md__block_bytes(md__fget(f[k])) >= (size_t)m->capA * f[k].size;
+    for (k = 0; k < n; k++) ok &= md__block_bytes(md__fget(f[k])) >= (size_t)m->in->capA * f[k].size;
     n = md__m_fields(m, f);
-    for (k = 0; k < n; k++) ok &= md__block_bytes(md__fget(f[k])) >= (size_t)m->capM * f[k].size;
+    for (k = 0; k < n; k++) ok &= md__block_bytes(md__fget(f[k])) >= (size_t)m->in->capM * f[k].size;
     n = md__slot_fields(m, f, 0);
-    for (k = 0; k < n; k++) ok &= md__block_bytes(md__fget(f[k])) >= (size_t)m->capM * m->nCol * f[k].size;
+    for (k = 0; k < n; k++) ok &= md__block_bytes(md__fget(f[k])) >= (size_t)m->in->capM * m->nCol * f[k].size;
     return ok;
 }
 
@@ -149,8 +149,8 @@ static int ta_rows(const md_model *m, char *why, size_t nwhy)
                 snprintf(why, nwhy, "the rows of pair %d-%d disagree", i, j);
                 return 0;
             }
-            if (!m->needRebuild && m->nMirror && m->nMirror[a] != t) {
-                snprintf(why, nwhy, "nMirror of %d-%d is %d, the slot is %d", i, j, m->nMirror[a], t);
+            if (!m->in->needRebuild && m->in->nMirror && m->in->nMirror[a] != t) {
+                snprintf(why, nwhy, "nMirror of %d-%d is %d, the slot is %d", i, j, m->in->nMirror[a], t);
                 return 0;
             }
         }
@@ -162,9 +162,9 @@ static void ta_invariants(md_model *m, const char *when)
     char why[160] = "";
     int e, g, ok;
     int64_t c;
-    CHECK(m->aNum >= 1 && m->aNum <= m->capA && m->mNum >= 0 && m->mNum <= m->aNum - 1 && m->mNum <= m->capM &&
-          m->nCol >= 1, "%s: counts aNum %d mNum %d capA %d capM %d nCol %d", when, m->aNum, m->mNum, m->capA,
-          m->capM, m->nCol);
+    CHECK(m->aNum >= 1 && m->aNum <= m->in->capA && m->mNum >= 0 && m->mNum <= m->aNum - 1 && m->mNum <= m->in->capM &&
+          m->nCol >= 1, "%s: counts aNum %d mNum %d capA %d capM %d nCol %d", when, m->aNum, m->mNum, m->in->capA,
+          m->in->capM, m->nCol);
     if (g_fail) return; /* the rest reads the arrays by those counts */
     CHECK(ta_blocks(m), "%s: an array is smaller than its capacity", when);
     e = m->aNum - 1;
@@ -180,8 +180,8 @@ static void ta_invariants(md_model *m, const char *when)
         ok &= ta_sorted_ids(m->forceCuts[g].a, m->forceCuts[g].nA, m->aNum - 1) &&
               ta_sorted_ids(m->forceCuts[g].b, m->forceCuts[g].nB, m->aNum - 1);
     CHECK(ok, "%s: a group or force cut holds ids out of order or range", when);
-    CHECK(m->nCrack >= 0 && m->nCrack <= m->capCrack, "%s: crack log %lld of %lld", when, (long long)m->nCrack,
-          (long long)m->capCrack);
+    CHECK(m->nCrack >= 0 && m->nCrack <= m->in->capCrack, "%s: crack log %lld of %lld", when, (long long)m->nCrack,
+          (long long)m->in->capCrack);
     for (c = 0, ok = 1; c < m->nCrack; c++)
         ok &= m->cracks[c].i >= -1 && m->cracks[c].i < m->aNum - 1 && m->cracks[c].j >= -1 && m->cracks[c].j < m->aNum - 1;
     CHECK(ok, "%s: a crack names an element that is not there", when);

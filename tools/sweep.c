@@ -566,12 +566,12 @@ static double model_bytes(md_model *m)
     double b = 0;
     int n, k;
     n = md__a_fields(m, f);
-    for (k = 0; k < n; k++) if (md__fget(f[k])) b += (double)f[k].size * m->capA;
+    for (k = 0; k < n; k++) if (md__fget(f[k])) b += (double)f[k].size * m->in->capA;
     n = md__m_fields(m, f);
-    for (k = 0; k < n; k++) if (md__fget(f[k])) b += (double)f[k].size * m->capM;
+    for (k = 0; k < n; k++) if (md__fget(f[k])) b += (double)f[k].size * m->in->capM;
     n = md__slot_fields(m, f, 0);
-    for (k = 0; k < n; k++) b += (double)f[k].size * m->capM * m->nCol;
-    b += (double)m->capScratch;
+    for (k = 0; k < n; k++) b += (double)f[k].size * m->in->capM * m->nCol;
+    b += (double)m->in->capScratch;
     return b;
 }
 
