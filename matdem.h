@@ -1130,7 +1130,7 @@ MD_API md_result md_box_build(md_model *m, const md_box_desc *desc, md_box *box)
 
 /* gravity deposition (MatDEM B.gravitySediment) */
 typedef struct md_sediment_desc {
-    double random_speed;   /* random initial speed of each element, m/s */
+    double random_speed;   /* random initial speed of each element, m/s (<= 1e9) */
     double random_rate;    /* random-motion phase: x of md_balance_standard */
     double settle_rate;    /* settling phase: x of md_balance_standard */
     double g_boost;        /* random phase: g rises linearly with height from g at the
@@ -6843,9 +6843,10 @@ MD_API md_result md_box_gravity_sediment(md_model *m, md_box *box, const md_sedi
     s = sd ? *sd : md_default_sediment(box);
     if (!(s.random_speed >= 0) || !(s.settle_rate >= 0) || !(s.g_boost >= 1) || !(s.damping_rate >= 0) ||
         !(s.random_rate >= 0 || s.random_rate == -1) || !isfinite(s.random_speed + s.settle_rate + s.g_boost +
-                                                                   s.damping_rate + s.random_rate))
+                                                                   s.damping_rate + s.random_rate) ||
+        !(s.random_speed <= MD_MAX_COORD))
         return md__fail(m, MD_ERR_ARG, "md_box_gravity_sediment: need speeds and rates >= 0 (random_rate -1: "
-                        "automatic) and g_boost >= 1");
+                        "automatic; random_speed at most %g m/s) and g_boost >= 1", MD_MAX_COORD);
     if (m->mNum == 0) return md__fail(m, MD_ERR_STATE, "md_box_gravity_sediment: no active elements");
     if (!(m->dT > 0) && (r = md_set_standard_dt(m)) != MD_OK) return r;
     x = s.random_rate;

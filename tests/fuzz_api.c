@@ -619,6 +619,10 @@ static void op_box(fz *F)
         d.boundary_expand = fz_dbl(F, 0, 2);
         fz_log(F, "md_box_build(W %g L %g H %g R %g type %d dr %g packing %g)", d.W, d.L, d.H, d.ballR, (int)d.type,
                d.distriRate, d.packing);
+        { /* valid and long (a box of half a million elements): skipped */
+            const double n = d.W / (2 * d.ballR) * (d.H / (2 * d.ballR)) * (d.L > 0 ? d.L / (2 * d.ballR) : 1);
+            if (n > 20000 && n < 1e12 && d.ballR >= 1e-6) return;
+        }
         fz_before(F);
         r = md_box_build(&F->m, &d, &F->box);
         if (r == MD_OK) F->have_box = 1;

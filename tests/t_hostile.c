@@ -470,6 +470,9 @@ static void test_hostile_builders(void)
         th_snap(&m, &s0);
         sd.g_boost = INFINITY;
         CHECK(md_box_gravity_sediment(&m, &box, &sd) == MD_ERR_ARG, "g_boost inf: %s", m.error);
+        sd = md_default_sediment(&box);
+        sd.random_speed = 1e308; /* finite, but its random velocities were not (API fuzzer, seed 13) */
+        CHECK(md_box_gravity_sediment(&m, &box, &sd) == MD_ERR_ARG, "random speed 1e308: %s", m.error);
         CHECK(md_box_compact(&m, &box, INFINITY, 1) == MD_ERR_ARG && md_box_compact(&m, &box, 2, INFINITY) == MD_ERR_ARG,
               "compact with inf: %s", m.error);
         CHECK(md_balance_bonded_model(&m, INFINITY) == MD_ERR_ARG, "balance_bonded inf: %s", m.error);
