@@ -174,6 +174,9 @@
      (bonded), +9 % (clumps); no uni copy +4-10 % (block, bonded), no one
      copy +4-9 %. A copy costs roughly 0.1-0.15 s of an -O2 build. Every
      variant list gives the same bits (the reference kernel is the check).
+     Explicit moves are booked by the prime (a step of the moves alone,
+     reference rows), so the force passes of md_step run with moved = 0
+     and no variant fixes it at 1.
      md_step's stages: check, prime, position pass, watchdog, rebuild, force
      pass, crack log, finish (comment before md__step_args).
 
@@ -551,7 +554,7 @@ typedef struct md_model {
     int *aMatId;                /* material index */
     int *groupId;               /* MatDEM d.GROUP.groupId (rw) */
     md_real *aDX, *aDY, *aDZ;   /* displacement in the last step */
-    md_real *aMX, *aMY, *aMZ;   /* explicit moves since the last force pass */
+    md_real *aMX, *aMY, *aMZ;   /* explicit moves not yet booked (md_move_elements) */
     md_real *aX0, *aY0, *aZ0;   /* positions at the last neighbour build */
     /* active-element arrays, length mNum */
     md_real *mM;                /* mass, kg (rw) */
@@ -703,6 +706,9 @@ MD_API md_result md_add_fix_id(md_model *m, char direction, int n, const int *id
 MD_API md_result md_remove_fix_id(md_model *m, char direction, int n, const int *ids);
 /* explicit move of any elements (walls and fixed DOF too), by (dx, dy, dz) each;
    the work done against contact and body forces is booked as external work.
+   Moves are booked as a step of their own before the next step (or at
+   md_energy_reset): their work, the shear they put on contacts, slip heat,
+   and the forces at the moved positions that the next step starts from.
    After the model changed it first computes the forces at the present
    positions (as md_step would); if the crack log cannot grow there, those
    cracks are lost and it returns MD_ERR_NOMEM before moving anything; if a
@@ -913,7 +919,11 @@ typedef struct md_energies {
 } md_energies;
 
 /* zero heats, work and gravity energy; energy0 = kinetic + elastic now
-   (refused, MD_ERR_UNSTABLE, where that is not finite) */
+   (refused, MD_ERR_UNSTABLE, where that is not finite). Explicit moves not
+   yet stepped are booked first (their work, shear and slip, the forces at
+   the new positions, as md_step would), so the budget after the reset
+   holds only what comes after it; if the crack log cannot grow there, those
+   cracks are lost and it returns MD_ERR_NOMEM after the reset. */
 MD_API md_result md_energy_reset(md_model *m);
 MD_API md_result md_energy(const md_model *m, md_energies *e);
 
@@ -2261,14 +2271,14 @@ MD_API md_result md_model_init(md_model *m, const md_model_desc *desc)
     memset(m, 0, sizeof *m);
     m->log = d.log;
     m->log_user = d.log_user;
-    if (!(m->in = (struct md__state *)md__calloc(1, sizeof *m->in)))
-        return md__fail(m, MD_ERR_NOMEM, "md_model_init: out of memory");
     if (d.dims != 2 && d.dims != 3)
         return md__fail(m, MD_ERR_ARG, "md_model_init: dims must be 2 or 3, got %d", d.dims);
     if (!(d.gravity >= 0) || !(d.damping_rate >= 0) || !(d.dSide_rate > 0) || !isfinite(d.gravity) ||
         !isfinite(d.damping_rate) || !(d.dSide_rate <= 100))
         return md__fail(m, MD_ERR_ARG, "md_model_init: gravity and damping_rate must be >= 0 and finite, "
                         "0 < dSide_rate <= 100 (got %g, %g, %g)", d.gravity, d.damping_rate, d.dSide_rate);
+    if (!(m->in = (struct md__state *)md__calloc(1, sizeof *m->in)))
+        return md__fail(m, MD_ERR_NOMEM, "md_model_init: out of memory");
     m->dims = d.dims;
     m->gravity = d.gravity;
     m->damping_rate = d.damping_rate;
@@ -4983,9 +4993,8 @@ static void md__fast_waiting(md_model *m, const md__hot *h, int k0, int k1, cons
     X(0, 0, 1, 0, 0, 1, 1)                      /* no bonds: the block, piles */             \
     X(1, 1, 1, 0, 0, 1, 1)                      /* bonded */                                 \
     X(2, 1, 1, 1, 0, 0, 1)                      /* clumps */                                 \
-    X(3, MD__VAR, 1, MD__VAR, 1, 0, 1)          /* the step after explicit moves */          \
-    X(4, 0, 0, 0, 0, 1, 1)                      /* shear off (desc.shear = 0) */             \
-    X(5, MD__VAR, MD__VAR, MD__VAR, MD__VAR, 0, 0) /* the rest */
+    X(3, 0, 0, 0, 0, 1, 1)                      /* shear off (desc.shear = 0) */             \
+    X(4, MD__VAR, MD__VAR, MD__VAR, MD__VAR, 0, 0) /* the rest */
 #endif
 
 typedef int (*md__fast_fn)(md_model *m, const md__hot *hp, int k0, int k1, int damp, int advance, md_real *d2);
@@ -5305,9 +5314,16 @@ static int md__uniform_k(const md_model *m)
 static md_result md__prime(md_model *m)
 {
     int i, events = 0;
+    const int moves = m->in->anyMoved;
     size_t n = (size_t)m->aNum * sizeof(md_real);
     md_result r = MD_OK;
-    memset(m->aDX, 0, n); memset(m->aDY, 0, n); memset(m->aDZ, 0, n);
+    if (moves) { /* a step of the explicit moves alone: aD = aM */
+        memcpy(m->aDX, m->aMX, n); memcpy(m->aDY, m->aMY, n); memcpy(m->aDZ, m->aMZ, n);
+        for (i = 0; i < m->mNum && m->track_energy; i++) /* gravity's share, as md__advance_k books it */
+            m->mEgrav[i] -= m->mGX[i] * m->aMX[i] + m->mGY[i] * m->aMY[i] + m->mGZ[i] * m->aMZ[i];
+    } else {
+        memset(m->aDX, 0, n); memset(m->aDY, 0, n); memset(m->aDZ, 0, n);
+    }
     m->in->uniformK = md__uniform_k(m); /* for md_step and md_move_elements */
     MD__OMP_FOR_SUM(events)
     for (i = 0; i < m->mNum; i++) {
@@ -5317,7 +5333,7 @@ static md_result md__prime(md_model *m)
         const md_real im = m->mM[i] > 0 ? 1 / m->mM[i] : 0;
         const unsigned char fix = m->mFix[i];
         md_real vfx = -m->mVis[i] * m->mVX[i], vfy = -m->mVis[i] * m->mVY[i], vfz = -m->mVis[i] * m->mVZ[i];
-        F.moved = 0; /* the step has no displacement: no work of moves */
+        F.moved = moves; /* the work of the moves, their shear increments and slip */
         md__row_ref(&h, i, &acc, F);
         md__row_book(m, i, &acc, F);
         if (m->mVFX) { m->mVFX[i] = vfx; m->mVFY[i] = vfy; m->mVFZ[i] = vfz; }
@@ -5330,6 +5346,10 @@ static md_result md__prime(md_model *m)
     if (events > 0 && md__log_cracks(m) != MD_OK)
         r = md__fail(m, MD_ERR_NOMEM, "out of memory for the crack log (cracks lost)");
     md__clear_events(m);
+    if (moves) {
+        md__clear_moves(m);
+        memset(m->aDX, 0, n); memset(m->aDY, 0, n); memset(m->aDZ, 0, n);
+    }
     m->in->needPrime = 0;
     return r;
 }
@@ -5477,7 +5497,7 @@ MD_API md_result md_step(md_model *m, int64_t n)
     if (!m || !m->in) return MD_ERR_ARG;
     if ((r = md__step_args(m, n)) != MD_OK || n == 0) return r;
     if ((r = md__step_ready(m, &damp)) != MD_OK) return r;
-    if (m->in->needPrime)
+    if (m->in->needPrime || m->in->anyMoved)
         lost = md__prime(m); /* fails only for the crack log */
     else
         m->in->uniformK = md__uniform_k(m); /* (md__prime sets it) the user may have written aKN, aKS, aMUp */
@@ -5727,8 +5747,17 @@ MD_API md_result md_energy_reset(md_model *m)
     double k, e;
     int i, h;
     if (!m || !m->in) return MD_ERR_ARG;
+    md_result r = MD_OK;
     if (!m->track_energy)
         return md__fail(m, MD_ERR_STATE, "md_energy_reset: the model was made with track_energy = 0");
+    if (m->in->anyMoved && m->mNum > 0) { /* book the moves first: their work is before the reset */
+        if (m->contact_law == MD_LAW_USER && !m->contact_fn)
+            return md__fail(m, MD_ERR_STATE, "md_energy_reset: user contact law without its callback (a loaded "
+                            "checkpoint?): call md_set_contact_law");
+        if ((r = md__ensure_rows(m)) != MD_OK)
+            return md__fail(m, r, "md_energy_reset: building nBall: %s", md_result_string(r));
+        r = md__prime(m); /* fails only for the crack log: then the cracks are lost, not the reset */
+    }
     md__energy_terms(m, &k, &e);
     if (!isfinite(k + e))
         return md__fail(m, MD_ERR_UNSTABLE, "md_energy_reset: the mechanical energy is not finite (kinetic %g J, "
@@ -5738,7 +5767,7 @@ MD_API md_result md_energy_reset(md_model *m)
         m->mWork[i] = m->mEgrav[i] = 0;
     }
     m->energy0 = k + e;
-    return MD_OK;
+    return r;
 }
 
 MD_API md_result md_energy(const md_model *m, md_energies *out)

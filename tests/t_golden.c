@@ -7,6 +7,9 @@
    after every md_step call of the scene (a trace of the run). The digests
    below were taken on the header of commit e8f7207 and are hard-coded: a
    change of the header that changes any bit of any scene fails here.
+   Changed since: bonded and hertz (the two scenes with explicit moves),
+   when moves became a step of their own before the next step, booked with
+   the forces at the moved positions (0.2, CHANGES.md).
 
    DIGESTS CHANGE ONLY WHEN A COMMIT INTENDS TO CHANGE RESULTS, and that
    commit says why. A failure prints the digest it got; copy it in only
@@ -757,10 +760,10 @@ typedef struct gd_scene {
 
 static const gd_scene gd_scenes[] = {
     {"block", 0x657d870cfded4972ull, 0x9786f6dad31623cbull, gd_block, gd_block_claims},
-    {"bonded", 0x6c8b2baad13d1c8cull, 0xe68ab420e3a89282ull, gd_bonded, gd_bonded_claims},
+    {"bonded", 0x6d95537d5c18100bull, 0x6485a4d10623fd52ull, gd_bonded, gd_bonded_claims},
     {"pile", 0xd1b2e40e07bdfd4bull, 0x6cbd86953b8b8245ull, gd_pile, gd_pile_claims},
     {"slope", 0xeacd081b708187eaull, 0x91139013c569cba9ull, gd_slope, gd_slope_claims},
-    {"hertz", 0x02120c33f4429d5dull, 0x70547143e2c066d9ull, gd_hertz, gd_hertz_claims},
+    {"hertz", 0x6f36137839778dffull, 0x2a7dc6df12d604c5ull, gd_hertz, gd_hertz_claims},
     {"user", 0x59651e0d078cabb5ull, 0xf9ff3991b7c27a60ull, gd_user, gd_user_claims},
 };
 

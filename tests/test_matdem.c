@@ -41,6 +41,7 @@ static const char *g_test = "";
 #include "t_hostile.c"
 #include "t_golden.c"
 #include "t_hard.c"
+#include "t_pending.c"
 
 int main(void)
 {
@@ -55,6 +56,7 @@ int main(void)
     run_hostile_tests();
     run_golden_tests();
     run_hard_tests();
+    run_pending_tests();
     printf("%d passed, %d failed\n", g_pass, g_fail);
     return g_fail ? 1 : 0;
 }
