@@ -1,10 +1,12 @@
-/* Kernel tests (fast contact kernel and stepping). The fast kernel
-   computes each pair once and mirrors it; the reference kernel computes every
-   slot on its own. Both apply one law with the same operations in the same
-   order, and every row sums its slots in slot order, so they must agree to
-   the bit, with any thread count, and whether nBall is rebuilt every step or
-   only when elements have moved far (a rebuild changes where a pair sits in
-   its row, not what is added, since non-contacting slots add exact zeros). */
+/* Section 9 of matdem.h, the row kernel. The fast kernel computes each pair
+   once and mirrors it; the reference kernel computes every slot on its own.
+   Both apply one law with the same operations in the same order, and every
+   row sums its slots in slot order, so they must agree to the bit, with any
+   thread count, and whether nBall is rebuilt every step or only when
+   elements have moved far (a rebuild changes where a pair sits in its row,
+   not what is added, since non-contacting slots add exact zeros). The
+   reference kernel is the independent answer for the fast one; Coulomb's
+   law |Fs| = mu |Fn| for the shear force of a slipping contact. */
 
 /* The scene: a bonded column of 3 x 3 x 7 elements on simple-cubic sites
    (exactly touching) between a bonded floor and a bonded lid of wall
@@ -73,19 +75,6 @@ static int tk_run_chunks(md_model *m, int n_steps, int chunk)
 }
 
 static int tk_run(md_model *m, int n_steps) { return tk_run_chunks(m, n_steps, 1); }
-
-/* same bits in every state array the stepping writes */
-static int tk_same(const md_model *a, const md_model *b)
-{
-    size_t na = (size_t)a->aNum * sizeof(md_real), nm = (size_t)a->mNum * sizeof(md_real);
-    int h;
-    if (a->aNum != b->aNum || a->mNum != b->mNum || a->nCrack != b->nCrack) return 0;
-    if (memcmp(a->aX, b->aX, na) || memcmp(a->aY, b->aY, na) || memcmp(a->aZ, b->aZ, na)) return 0;
-    if (memcmp(a->mVX, b->mVX, nm) || memcmp(a->mVY, b->mVY, nm) || memcmp(a->mVZ, b->mVZ, nm)) return 0;
-    for (h = 0; h < MD_HEAT_COUNT; h++)
-        if (memcmp(a->mHeat[h], b->mHeat[h], nm)) return 0;
-    return !memcmp(a->mWork, b->mWork, nm);
-}
 
 static int tk_count_cracks(const md_model *m, int type)
 {
@@ -206,118 +195,6 @@ static void test_rebuild_every_step(void)
     md_model_free(&b);
 }
 
-/* A bonded bar pulled apart: six actives in a row between two walls, all
-   bonded, one wall pulled away slowly. The bonds are in series, so the pulled
-   wall feels the bar's tension until a bond reaches its breaking force
-   Fb = min(aBF_i, aBF_j) (docs/model.md 3): the largest pull it ever feels is Fb
-   less at most the tension added in a step; then the crack is logged once,
-   as tensile, and the broken slot and its mirror carry nothing. */
-static void test_bar_breaks(void)
-{
-    md_model m;
-    const double R = 0.005, d = 2 * R, pull = 2e-9;
-    double x[6], y[6] = {0, 0, 0, 0, 0, 0}, z[6] = {0, 0, 0, 0, 0, 0}, peak = 0, Fb, Kn;
-    int e, steps = 0, wall, s, broken = 0;
-    md_real fx[9], fy[9], fz[9];
-    TEST("bonded bar under tension: pull peaks at Fb, one tensile crack, then no force");
-    tc_model(&m, 0, 0, 3);
-    x[0] = 0; x[1] = 7 * d;
-    tc_add(&m, 2, x, y, z, R, MD_WALL);
-    for (e = 0; e < 6; e++) x[e] = (e + 1) * d;
-    tc_add(&m, 6, x, y, z, R, MD_MODEL);
-    CHECK(m.mNum == 6 && m.aNum == 9, "6 actives and 2 walls, got %d, %d", m.mNum, m.aNum);
-    md_connect_all(&m, 1e-9);
-    CHECK(md_bond_count(&m) == 7, "7 bonds, got %lld", (long long)md_bond_count(&m));
-    md_set_standard_dt(&m);
-    wall = 7; /* the wall at x = 7 d */
-    Fb = m.aBF[0];
-    Kn = 0.5 * m.aKN[0];
-    while (m.nCrack == 0 && steps < 400000) {
-        md_real dx = pull, dy = 0, dz = 0;
-        md_move_elements(&m, 1, &wall, &dx, &dy, &dz);
-        md_step(&m, 1);
-        md_element_contact_force(&m, fx, fy, fz);
-        if (m.nCrack == 0 && fx[wall] < -peak) peak = -fx[wall]; /* the bar pulls it back, -x */
-        steps++;
-    }
-    CHECK(m.nCrack == 1 && m.cracks[0].type == MD_CRACK_TENSILE, "one tensile crack, got %lld (after %d steps)",
-          (long long)m.nCrack, steps);
-    /* one step adds at most Kn * pull of stretch to a bond (all of the pull
-       lands on the end bond first); 20 such steps cover the ringing of a
-       bar pulled at constant speed */
-    CHECK(peak <= Fb && peak >= Fb - 20 * Kn * pull, "peak pull %.6g N, Fb %.6g N (step %.3g N)", peak, Fb,
-          Kn * pull);
-    for (e = 0; e < m.mNum; e++)
-        for (s = 0; s < m.nCol; s++) {
-            size_t a = (size_t)e * m.nCol + s;
-            if (m.nBall[a] == m.aNum - 1 || m.bFilter[a]) continue;
-            broken++;
-            CHECK(m.nFnX[a] >= 0 || m.cFilter[a], "broken slot (%d, %d) still in tension", e, m.nBall[a]);
-        }
-    CHECK(broken >= 1, "no unbonded slot after the crack");
-    md_model_free(&m);
-}
-
-/* The unbonded variant, big enough that two threads really split the rows
-   (MD__OMP_MIN_ROWS), so rows next to the other block sum their mirror
-   slots: 12 x 12 x 10 loose balls of radius ratio 2 on a jittered lattice,
-   thrown at a floor of walls and at each other (random velocities), with
-   friction and no explicit moves. Contacts close, slide and open, and nBall
-   is rebuilt inside md_step calls of 50 steps. In this variant the
-   fast kernel writes the normal part of a slot only in the last step of a
-   call, so the slot arrays are compared too. */
-static int tk_loose(md_model *m)
-{
-    enum { NX = 12, NZ = 10, NF = 14 };
-    const double R = 0.005, sp = 2.6 * R;
-    static md_real X[NX * NX * NZ], Y[NX * NX * NZ], Z[NX * NX * NZ], Rr[NX * NX * NZ];
-    md_obj o;
-    md_material soft;
-    md_model_desc desc = md_default_model_desc();
-    unsigned seed = 7;
-    int i, j, k, n = 0, mat;
-    double u[6];
-    desc.gravity = 9.8;
-    md_material_init(&soft, "soft", 1e7, 0.2, 1e4, 1e5, 0.6, 2600, 0.01); /* dT 10x the rock's */
-    if (md_model_init(m, &desc) != MD_OK || md_add_material(m, &soft, &mat) != MD_OK) return 1;
-    for (i = 0; i < NF; i++)
-        for (j = 0; j < NF; j++) { X[n] = (i - 1) * 2 * R; Y[n] = (j - 1) * 2 * R; Z[n] = -R; Rr[n] = R; n++; }
-    o.n = n; o.x = X; o.y = Y; o.z = Z; o.r = Rr; o.groupId = NULL;
-    if (md_add_elements(m, &o, mat, MD_WALL, NULL) != MD_OK) return 1;
-    n = 0;
-    for (k = 0; k < NZ; k++)
-        for (j = 0; j < NX; j++)
-            for (i = 0; i < NX; i++) {
-                int q;
-                for (q = 0; q < 4; q++) { seed = seed * 1664525u + 1013904223u; u[q] = (seed >> 8) / 16777216.0; }
-                Rr[n] = R * (0.6 + 0.6 * u[0]);
-                X[n] = i * sp + 0.1 * R * u[1]; Y[n] = j * sp + 0.1 * R * u[2]; Z[n] = 1.5 * R + k * sp + 0.1 * R * u[3];
-                n++;
-            }
-    o.n = n;
-    if (md_add_elements(m, &o, mat, MD_MODEL, NULL) != MD_OK) return 1;
-    if (md_set_standard_dt(m) != MD_OK) return 1;
-    for (i = 0; i < m->mNum; i++) {
-        for (k = 0; k < 3; k++) { seed = seed * 1664525u + 1013904223u; u[k] = (seed >> 8) / 16777216.0 - 0.5; }
-        m->mVX[i] = 2 * u[0]; m->mVY[i] = 2 * u[1]; m->mVZ[i] = -1 + 2 * u[2];
-    }
-    return 0;
-}
-
-/* the slot arrays of the unbonded variant, value for value (a mirror slot
-   may hold -0 where the reference kernel wrote +0) */
-static int tk_same_slots(const md_model *a, const md_model *b)
-{
-    size_t n = (size_t)a->mNum * a->nCol, s;
-    if (a->nCol != b->nCol || memcmp(a->nBall, b->nBall, n * sizeof(int))) return 0;
-    if (memcmp(a->cFilter, b->cFilter, n) || memcmp(a->tFilter, b->tFilter, n)) return 0;
-    for (s = 0; s < n; s++)
-        if (a->nFnX[s] != b->nFnX[s] || a->nFnY[s] != b->nFnY[s] || a->nFnZ[s] != b->nFnZ[s] ||
-            a->nFsX[s] != b->nFsX[s] || a->nFsY[s] != b->nFsY[s] || a->nFsZ[s] != b->nFsZ[s])
-            return 0;
-    return 1;
-}
-
 /* run the loose scene in 16 md_step calls of 50 steps; bonded: after the
    eighth call, bond every pair then in contact (md_connect_all), so the
    rest runs the bonded variant and bonds break */
@@ -331,6 +208,7 @@ static int tk_loose_run(md_model *m, int bonded)
     return 0;
 }
 
+/* the unbonded variant (tk_loose in t_common.c): fast against reference */
 static void test_loose_variant(int bonded)
 {
     md_model f, r;
@@ -365,29 +243,6 @@ static void test_loose_variant(int bonded)
 #endif
     md_model_free(&f);
     md_model_free(&r);
-}
-
-/* md_step measures the drift from the last build only when its bound (the
-   last measurement plus the longest step of each step since) passes
-   dSide / 2, and always in a call's first step. So one call of 800 steps
-   must rebuild at the same steps as 800 calls of one step, which measure
-   every step: the same rebuild count and the same bits. */
-static void test_drift_bound(void)
-{
-    md_model a, b;
-    int s;
-    TEST("drift measured only when its bound says so: md_step(m, 800) = 800 x md_step(m, 1)");
-    CHECK(tk_loose(&a) == 0 && tk_loose(&b) == 0, "build: %s", a.error);
-    CHECK(md_step(&a, 800) == MD_OK, "run: %s", a.error);
-    for (s = 0; s < 800; s++)
-        if (md_step(&b, 1) != MD_OK) break;
-    CHECK(s == 800, "step %d: %s", s, b.error);
-    /* the scene must rebuild inside the long call, more than once */
-    CHECK(a.nRebuild > 3, "only %d rebuilds", a.nRebuild);
-    CHECK(a.nRebuild == b.nRebuild, "rebuilds %d in one call, %d in single steps", a.nRebuild, b.nRebuild);
-    CHECK(tk_same(&a, &b) && tk_same_slots(&a, &b), "one call and single steps differ");
-    md_model_free(&a);
-    md_model_free(&b);
 }
 
 /* contact slots of row i */
@@ -428,16 +283,81 @@ static void test_uniform_shortcut(void)
     md_model_free(&r);
 }
 
+/* Coulomb slip while the normal approach dominates the step: a ball hits a
+   wall ball head-on at vn with a small sideways speed vt = 5 mu vn, no
+   gravity. While the overlap grows the contact slips in every step, so
+   |Fs| = mu |Fn| (Coulomb; not our own answer). The law's trial shear force
+   s = o + Ks u then has a normal part Ks vn dt up to 1 / (mu k) = 2000
+   times the slipping force (k: the step of the contact, from 1/2). The
+   projection that removes it rounds to about eps |s| / |t| <= 4.4e-13
+   relative in |Fs| (3.5e-16 seen). Tolerance 1e-12: the squared length
+   written as |s|^2 - (s.d)^2 / d^2, which does not wait for the projection,
+   cancels here to 3.4e-12 (eps |s|^2 / |t|^2 at worst) and fails it; that
+   form ran the block at most 2 % faster and was reverted. */
+static void test_slip_head_on(void)
+{
+    md_model m;
+    const double R = 0.005, mu = 0.001, vn = 1, vt = 5 * mu * vn;
+    double x[1] = {0}, y[1] = {0}, z[1], zw[1] = {0}, worst = 0;
+    int k, s, slot = -1, steps = 0;
+    TEST("head-on slip: |Fs| = mu |Fn| while the normal approach dominates");
+    tc_model(&m, 0, 0, 3);
+    z[0] = 2 * R; /* placed touching, moved back below */
+    tc_add(&m, 1, x, y, z, R, MD_MODEL);
+    tc_add(&m, 1, x, y, zw, R, MD_WALL);
+    m.aMUp[0] = m.aMUp[1] = (md_real)mu;
+    m.aKS[0] = m.aKS[1] = m.aKN[0]; /* ks = kn: the spring gains Ks vt dt a step, 5x what cap does */
+    md_set_standard_dt(&m);
+    /* ten free steps to the wall, half a step's approach into the 11th */
+    m.aZ[0] = (md_real)(2 * R + 10.5 * vn * m.dT);
+    m.mVX[0] = (md_real)vt; m.mVZ[0] = (md_real)-vn;
+    CHECK(md_set_nearby_ball(&m) == MD_OK, "build nBall");
+    for (s = 0; s < m.nCol; s++)
+        if (m.nBall[s] == 1) slot = s;
+    CHECK(slot >= 0, "the wall is in row 0");
+    if (slot < 0) { md_model_free(&m); return; }
+    for (k = 0; k < 200 && m.mVZ[0] < 0; k++) { /* until the ball turns back */
+        double fn, fs;
+        if (md_step(&m, 1) != MD_OK) { CHECK(0, "step %d: %s", k, m.error); break; }
+        fn = sqrt(m.nFnX[slot] * (double)m.nFnX[slot] + m.nFnY[slot] * (double)m.nFnY[slot] +
+                  m.nFnZ[slot] * (double)m.nFnZ[slot]);
+        fs = sqrt(m.nFsX[slot] * (double)m.nFsX[slot] + m.nFsY[slot] * (double)m.nFsY[slot] +
+                  m.nFsZ[slot] * (double)m.nFsZ[slot]);
+        if (fn == 0) continue;
+        steps++;
+        if (fabs(fs - mu * fn) > worst * mu * fn) worst = fabs(fs - mu * fn) / (mu * fn);
+    }
+    CHECK(steps > 10, "only %d steps in contact before the turn", steps);
+    CHECK(worst <= 1e-12, "|Fs| / (mu |Fn|) - 1 up to %g over %d slipping steps", worst, steps);
+    md_model_free(&m);
+}
+
+/* Determinism (docs/model.md 6): a Hertz scene of clumps with more rows than the
+   threading threshold gives the same bits on 1 and 2 threads. */
+static void test_threads_hertz_clumps(void)
+{
+    md_model a, b;
+    TEST("Hertz with clumps: same bits on 1 and 2 threads");
+    tk_thread_scene(&a, 1);
+    tk_thread_scene(&b, 2);
+    CHECK(a.mNum >= MD__OMP_MIN_ROWS, "%d rows: enough to run threaded", a.mNum);
+    CHECK(tk_same_bits(&a, &b), "1 and 2 threads differ");
+    md_model_free(&a); md_model_free(&b);
+#ifdef _OPENMP
+    omp_set_num_threads(omp_get_num_procs());
+#endif
+}
+
 static void run_kernel_tests(void)
 {
-    printf("kernel\n");
+    printf("9. the row kernel\n");
     test_fast_vs_reference();
     test_many_steps_per_call();
     test_threads_same_bits();
     test_rebuild_every_step();
-    test_bar_breaks();
     test_loose_variant(0);
     test_loose_variant(1);
-    test_drift_bound();
     test_uniform_shortcut();
+    test_slip_head_on();
+    test_threads_hertz_clumps();
 }

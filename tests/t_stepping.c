@@ -1,6 +1,97 @@
-/* Stability, the hard cases (docs/model.md 13): each case either runs with
-   bounded energy and nothing leaving the box, or md_step stops with
-   MD_ERR_UNSTABLE and a message naming the cause. Uses t_core.c's helpers. */
+/* Section 10 of matdem.h, stepping: velocity Verlet, the standard time
+   step, the watchdog, md_step's early stops, the drift bound for rebuilds
+   and the big-overlap check. Independent answers: a linear impact lasts
+   pi sqrt(m* / k) with restitution 1; a slide stops after u0^2 / (2 mu g);
+   the standard dT from its formula; and the hard cases (docs/model.md 13):
+   each either runs with bounded energy and nothing leaving the box, or
+   md_step stops with MD_ERR_UNSTABLE and a message naming the cause (what
+   a stop leaves is worked out by hand from a copy of the model). */
+
+/* Linear normal impact, no damping: contact lasts pi sqrt(m* / k) whatever the
+   speed, restitution 1. docs/model.md 13: with >= 50 steps per contact
+   |e - 1| <= 1e-4 and the duration within one dt. */
+static void test_linear_impact(void)
+{
+    const double speeds[2] = {0.1, 2.0};
+    int v;
+    TEST("linear impact: duration pi sqrt(m*/k), restitution 1");
+    for (v = 0; v < 2; v++) {
+        md_model m;
+        double R = 0.005, x[2] = {0, 2 * R + 1e-4}, y[2] = {0, 0}, z[2] = {0, 0};
+        double k, ms, tc, t_in = -1, t_out = -1, e, v0 = speeds[v];
+        int64_t s;
+        tc_model(&m, 0, 0, 3);
+        tc_add(&m, 2, x, y, z, R, MD_MODEL);
+        m.mVX[0] = v0 / 2; m.mVX[1] = -v0 / 2;
+        k = 0.5 * m.aKN[0];
+        ms = 0.5 * m.mM[0];
+        tc = MD__PI * sqrt(ms / k);
+        m.dT = tc / 200; /* 200 steps per contact */
+        for (s = 0; s < 400000 && t_out < 0; s++) {
+            md_step(&m, 1);
+            if (t_in < 0 && m.cFilter[0]) t_in = m.time;
+            if (t_in >= 0 && !m.cFilter[0]) t_out = m.time;
+        }
+        e = (m.mVX[1] - m.mVX[0]) / v0;
+        CHECK(fabs(e - 1) <= 1e-4, "speed %g: restitution %.8f", v0, e);
+        CHECK(fabs((t_out - t_in) - tc) <= m.dT, "speed %g: duration %.6g, expected %.6g (dt %.3g)", v0,
+              t_out - t_in, tc, m.dT);
+        md_model_free(&m);
+    }
+}
+
+/* Sliding with friction, no rotation: an element pushed along a flat wall at
+   u0 stops after u0^2 / (2 mu g). The "flat wall" is one wall element of
+   radius 1000 m: over the 2.6 cm slide its surface tilts by 2.6e-5 rad,
+   which changes the deceleration mu g by about 5e-5. */
+static void test_sliding_stop(void)
+{
+    md_model m;
+    double R = 0.005, Rw = 1000, g = 9.8, mu = 0.5, u0 = 0.5, delta, Kn;
+    double x[1] = {0}, y[1] = {0}, z[1] = {0}, zw[1];
+    int k;
+    TEST("sliding element stops after u0^2/(2 mu g)");
+    tc_model(&m, g, 0, 3);
+    tc_add(&m, 1, x, y, z, R, MD_MODEL);
+    m.aMUp[0] = (md_real)mu;
+    Kn = 0.5 * m.aKN[0];
+    delta = m.mM[0] * g / Kn; /* start at the static overlap: no bouncing */
+    zw[0] = -(R + Rw - delta);
+    tc_add(&m, 1, x, y, zw, Rw, MD_WALL);
+    m.aKN[1] = m.aKN[0]; m.aKS[1] = m.aKS[0]; m.aMUp[1] = (md_real)mu;
+    m.mVX[0] = (md_real)u0;
+    md_set_standard_dt(&m);
+    md_energy_reset(&m);
+    for (k = 0; k < 400000 && !(fabs(m.mVX[0]) < 1e-9 && k > 1000); k++) md_step(&m, 1);
+    /* 1e-3: the tilt above (5e-5), the stop resolved to one step of u0 dt
+       (5e-6 of the distance) and the shear spring's 1e-9 m give far less */
+    CHECK_REL(m.aX[0], u0 * u0 / (2 * mu * g), 1e-3, "stopping distance");
+    {
+        md_energies e;
+        md_energy(&m, &e);
+        CHECK_REL(e.heat[MD_HEAT_FRICTION], 0.5 * m.mM[0] * u0 * u0, 1e-3, "friction heat = initial kinetic energy");
+        CHECK(e.budget_relative < 1e-4, "budget %g", e.budget_relative);
+    }
+    md_model_free(&m);
+}
+
+/* Standard time step: min element period 2 pi sqrt(2m / sqrt(kn^2 + ks^2))
+   over 50, rounded down to one significant digit. */
+static void test_standard_dt(void)
+{
+    md_model m;
+    double x[1] = {0}, y[1] = {0}, z[1] = {0}, T, t, p;
+    TEST("standard dT");
+    tc_model(&m, 0, 0, 3);
+    tc_add(&m, 1, x, y, z, 0.005, MD_MODEL);
+    T = 2 * MD__PI * sqrt(2 * m.mM[0] / sqrt(m.aKN[0] * m.aKN[0] + m.aKS[0] * m.aKS[0]));
+    t = T / 50;
+    p = pow(10, floor(log10(t)));
+    CHECK_REL(md_element_period(&m, 0), T, 1e-14, "element period");
+    CHECK(md_standard_dt(&m) == floor(t / p) * p, "dT %g from %g", md_standard_dt(&m), t);
+    CHECK(md_standard_dt(&m) <= t && md_standard_dt(&m) > t / 10, "rounded down, one digit");
+    md_model_free(&m);
+}
 
 /* a box domain around tc_heap's floor, 0.3 m high */
 static void ts_domain(md_model *m)
@@ -344,9 +435,69 @@ static void test_hard_platen_pressure(void)
     md_model_free(&m);
 }
 
-static void run_stability_tests(void)
+/* md_step measures the drift from the last build only when its bound (the
+   last measurement plus the longest step of each step since) passes
+   dSide / 2, and always in a call's first step. So one call of 800 steps
+   must rebuild at the same steps as 800 calls of one step, which measure
+   every step: the same rebuild count and the same bits. */
+static void test_drift_bound(void)
 {
-    printf("stability\n");
+    md_model a, b;
+    int s;
+    TEST("drift measured only when its bound says so: md_step(m, 800) = 800 x md_step(m, 1)");
+    CHECK(tk_loose(&a) == 0 && tk_loose(&b) == 0, "build: %s", a.error);
+    CHECK(md_step(&a, 800) == MD_OK, "run: %s", a.error);
+    for (s = 0; s < 800; s++)
+        if (md_step(&b, 1) != MD_OK) break;
+    CHECK(s == 800, "step %d: %s", s, b.error);
+    /* the scene must rebuild inside the long call, more than once */
+    CHECK(a.nRebuild > 3, "only %d rebuilds", a.nRebuild);
+    CHECK(a.nRebuild == b.nRebuild, "rebuilds %d in one call, %d in single steps", a.nRebuild, b.nRebuild);
+    CHECK(tk_same(&a, &b) && tk_same_slots(&a, &b), "one call and single steps differ");
+    md_model_free(&a);
+    md_model_free(&b);
+}
+
+/* The detector of MatDEM's FAQ 4: a dense structure (Rrate 0.8, overlap 0.4 R)
+   added as is stops the first md_step with MD_ERR_STATE naming the fix, the
+   model untouched; after md_set_clump it steps. */
+static void test_overlap_detector(void)
+{
+    md_model m;
+    md_obj o;
+    double p[3] = {0.03, 0.03, 0.03};
+    int i, j;
+    double ratio;
+    TEST("overlap detector: fires on an added dense structure, not after setClump");
+    tc_model(&m, 9.8, 0, 3);
+    md_dense_model(0.8, 0.005, MD_SHAPE_BOX, p, &o);
+    md_add_elements(&m, &o, 0, MD_MODEL, NULL);
+    md_set_standard_dt(&m);
+    CHECK(md_step(&m, 10) == MD_ERR_STATE && strstr(m.error, "md_set_clump") && m.step == 0,
+          "step refused naming the fix: %s", m.error);
+    CHECK(md_check_overlaps(&m, 0.25, &i, &j, &ratio) == MD_ERR_STATE && i == 0 && j == 1 && fabs(ratio - 0.4) < 1e-9,
+          "worst pair %d-%d ratio %g", i, j, ratio);
+    md_model_free(&m);
+    tc_model(&m, 9.8, 0, 3);
+    md_add_elements(&m, &o, 0, MD_MODEL, NULL);
+    {
+        int *ids = (int *)malloc(sizeof(int) * (size_t)o.n), k;
+        for (k = 0; k < o.n; k++) ids[k] = k;
+        CHECK(md_set_clump(&m, o.n, ids) == MD_OK, "setClump");
+        free(ids);
+    }
+    md_set_standard_dt(&m);
+    CHECK(md_step(&m, 10) == MD_OK, "steps after setClump: %s", m.error);
+    md_model_free(&m);
+    md_dense_free(&o);
+}
+
+static void run_stepping_tests(void)
+{
+    printf("10. stepping\n");
+    test_linear_impact();
+    test_sliding_stop();
+    test_standard_dt();
     test_hard_radius_ratio();
     test_hard_stiffness_ratio();
     test_hard_dt();
@@ -356,4 +507,6 @@ static void run_stability_tests(void)
     test_hard_2d();
     test_hard_stiff_material();
     test_hard_platen_pressure();
+    test_drift_bound();
+    test_overlap_detector();
 }

@@ -1,194 +1,187 @@
-/* Hard cases from outside (issue 16): a far element and a huge wall in the
-   neighbour search, law-aware time steps, materials from elastic
-   constants. Each answer comes from outside our code: the definition of a
-   neighbour checked pair by pair, Hertz's impact theory, and the Chung &
-   Ooi (2011) benchmark values. */
+/* Section 8 of matdem.h, contact laws (linear, Hertz, user callback) and the
+   time step by law. Independent answers: Hertz's impact theory (Johnson
+   1985, 11.4; docs/model.md 13) for the largest overlap, force and contact
+   time; the Chung & Ooi (2011) benchmark tests 1 and 2 with elastic
+   materials, against that theory and the paper's curves as digitized by
+   Kratos; the linear law written as a callback must give the built-in
+   bits; a power law conserves kinetic + elastic energy, the elastic part
+   its integrated work; a step too long for the law is refused. */
 
-/* ---- 1. neighbour search ---- */
-
-/* add n elements from the arrays (any n) */
-static md_result th_add(md_model *m, int n, const double *x, const double *y, const double *z, const double *r,
-                        md_kind kind)
+/* Hertz constants of a pair (docs/model.md 4): E* and R* */
+static void tk_hertz_pair(const md_model *m, int i, int j, double *Es, double *Rs)
 {
-    md_real *b = (md_real *)malloc(sizeof(md_real) * 4 * (size_t)(n > 0 ? n : 1));
-    md_obj o;
-    md_result res;
-    int e;
-    if (!b) return MD_ERR_NOMEM;
-    o.n = n; o.x = b; o.y = b + n; o.z = b + 2 * n; o.r = b + 3 * n; o.groupId = NULL;
-    for (e = 0; e < n; e++) { o.x[e] = x[e]; o.y[e] = y[e]; o.z[e] = z[e]; o.r[e] = r[e]; }
-    res = md_add_elements(m, &o, 0, kind, NULL);
-    free(b);
-    return res;
+    double Ei = m->aKN[i] / (MD__PI * m->aR[i]), Ej = m->aKN[j] / (MD__PI * m->aR[j]);
+    *Es = Ei * Ej / (Ei + Ej);
+    *Rs = m->aR[i] * m->aR[j] / (m->aR[i] + m->aR[j]);
 }
 
-/* The rows against the definition, pair by pair (O(N^2), independent of
-   any grid): row i holds, ascending, exactly the real j != i with
-   |x_j - x_i| < R_i + R_j + dSide (the same arithmetic in md_real), then
-   padding; the width is the longest such list. Returns the pairs that
-   differ (0 when all rows are right). */
-static int th_rows_vs_brute(const md_model *m, int *width_want)
+/* One Hertz impact at relative speed v0, the element against element 1 (an
+   active of equal mass, or a wall). Measures max overlap, max |Fn| and the
+   contact duration (crossings of Xn = 0 interpolated linearly in time), and
+   the largest error of kinetic + elastic energy over the contact. */
+static void tk_hertz_impact(int wall, double v0, int steps_per_contact, double *got, double *want, double *energy_err)
 {
-    int i, j, s, bad = 0, maxn = 0;
-    int *want = (int *)malloc(sizeof(int) * (size_t)m->aNum);
-    for (i = 0; i < m->mNum; i++) {
-        int n = 0;
-        for (j = 0; j < m->aNum - 1; j++) {
-            md_real dx = m->aX[j] - m->aX[i], dy = m->aY[j] - m->aY[i], dz = m->aZ[j] - m->aZ[i];
-            md_real rr = m->aR[i] + m->aR[j] + (md_real)m->dSide;
-            if (j != i && dx * dx + dy * dy + dz * dz < rr * rr) want[n++] = j;
+    md_model m;
+    double R = 0.005, x0[1] = {0}, x1[1] = {2 * R + 1e-5}, y[1] = {0}, z[1] = {0};
+    double Es, Rs, ms, tc, delta, Fmax, t_in = -1, t_out = -1, gprev = 0, tprev = 0, maxov = 0, maxf = 0, e0 = 0;
+    int64_t s;
+    md_energies en;
+    tc_model(&m, 0, 0, 3);
+    tc_add(&m, 1, x0, y, z, R, MD_MODEL);
+    tc_add(&m, 1, x1, y, z, R, wall ? MD_WALL : MD_MODEL);
+    md_set_contact_law(&m, MD_LAW_HERTZ, NULL, NULL);
+    tk_hertz_pair(&m, 0, 1, &Es, &Rs);
+    ms = wall ? m.mM[0] : 0.5 * m.mM[0];
+    if (wall) m.mVX[0] = v0;
+    else { m.mVX[0] = v0 / 2; m.mVX[1] = -v0 / 2; }
+    delta = pow(15 * ms * v0 * v0 / (16 * Es * sqrt(Rs)), 0.4);
+    tc = 2.868 * pow(ms * ms / (Rs * Es * Es * v0), 0.2);
+    Fmax = 0.5 * ms * v0 * v0 / (0.4 * delta);
+    m.dT = tc / steps_per_contact;
+    md_energy(&m, &en);
+    e0 = en.kinetic + en.elastic;
+    *energy_err = 0;
+    md_set_nearby_ball(&m);
+    gprev = md__slot_gap(&m, 0, 0);
+    for (s = 0; s < 100L * steps_per_contact && t_out < 0; s++) {
+        double g;
+        md_step(&m, 1);
+        g = md__slot_gap(&m, 0, 0);
+        if (t_in < 0 && g < 0) t_in = tprev + m.dT * gprev / (gprev - g);
+        if (t_in >= 0 && gprev < 0 && g >= 0) t_out = tprev + m.dT * gprev / (gprev - g);
+        if (-g > maxov) maxov = -g;
+        if (fabs(tcx_fn(&m, 0, 0)) > maxf) maxf = fabs(tcx_fn(&m, 0, 0));
+        if (t_in >= 0) {
+            md_energy(&m, &en);
+            if (fabs(en.kinetic + en.elastic - e0) / e0 > *energy_err) *energy_err = fabs(en.kinetic + en.elastic - e0) / e0;
         }
-        if (n > maxn) maxn = n;
-        for (s = 0; s < m->nCol; s++) {
-            int got = m->nBall[(size_t)i * m->nCol + s], w = s < n ? want[s] : m->aNum - 1;
-            if (got != w) bad++;
-        }
-        if (n > m->nCol) bad += n - m->nCol;
+        gprev = g; tprev = m.time;
     }
-    free(want);
-    *width_want = maxn;
-    return bad;
+    got[0] = maxov; got[1] = maxf; got[2] = t_out - t_in;
+    want[0] = delta; want[1] = Fmax; want[2] = tc;
+    md_model_free(&m);
 }
 
-static double th_rand(unsigned *s) { return tc_rand(s) + 0.5; } /* [0, 1) */
-
-/* Random scenes meant to break a grid: radii over 30 octaves, elements a
-   long way off (to MD_MAX_COORD = 1e9 m, the bound md_add_elements keeps),
-   a huge wall,
-   touching pairs at those distances, in 3D and 2D. */
-static void test_nsearch_brute(void)
+/* Hertz impact (docs/model.md 13): max overlap (15 m* v0^2 / (16 E* sqrt R*))^(2/5),
+   duration 2.868 (m*^2 / (R* E*^2 v0))^(1/5), max force from 1/2 m* v0^2 =
+   0.4 Fmax delta; each within 0.1 % at 50 steps per contact. The energy check
+   shows the law's potential (2/5)|Fn||Xn|: velocity Verlet holds the total
+   to O(dt^2), 1e-3 at 50 steps. */
+static void test_hertz_impact(void)
 {
-    int dims, sc;
-    TEST("neighbour search: rows equal the pairwise definition (far elements, huge walls, 30 octaves of radius)");
-    for (dims = 3; dims >= 2; dims--)
-        for (sc = 0; sc < 3; sc++) {
-            md_model m;
-            enum { NA = 700, NW = 120 };
-            static double x[NA + NW], y[NA + NW], z[NA + NW], r[NA + NW];
-            unsigned seed = 777u + 31u * (unsigned)sc + 1000u * (unsigned)dims;
-            int e, want_w = 0, bad;
-            md_model_desc d = md_default_model_desc();
-            md_material mat = tc_rock();
-            d.dims = dims;
-            md_model_init(&m, &d);
-            md_add_material(&m, &mat, NULL);
-            for (e = 0; e < NA + NW; e++) {
-                /* a cloud of 0.2 m: radii 1 mm on average, some far larger or smaller */
-                double u = th_rand(&seed);
-                x[e] = 0.2 * th_rand(&seed); y[e] = dims == 3 ? 0.2 * th_rand(&seed) : 0; z[e] = 0.2 * th_rand(&seed);
-                r[e] = 1e-3 * (0.6 + 0.8 * th_rand(&seed));
-                if (sc >= 1 && u < 0.05) r[e] *= pow(2.0, 30 * th_rand(&seed) - 15); /* 2^-15 .. 2^15 */
-            }
-            if (sc == 2) { /* far: pairs touching around +-1e9 (the bound) and 3e8, -7e8, one huge wall, one tiny grain */
-                const double far[4] = {1e9 - 1, -1e9 + 1, 3.3e8, -7.3e8};
-                for (e = 0; e < 8; e++) {
-                    const int k = e / 2;
-                    x[e] = far[k] + (e % 2) * 0.125; y[e] = 0; z[e] = (e % 4 == 0) ? far[k] : 0.1;
-                    r[e] = 0.1;
-                }
-                x[NA] = 0.1; y[NA] = dims == 3 ? 0.1 : 0; z[NA] = -1e4 - 0.5; r[NA] = 1e4; /* touches the cloud's floor */
-                x[NA + 1] = 0.05; y[NA + 1] = 0; z[NA + 1] = 0.05; r[NA + 1] = 1e-9;
-            }
-            CHECK(th_add(&m, NA, x, y, z, r, MD_MODEL) == MD_OK && th_add(&m, NW, x + NA, y + NA, z + NA, r + NA, MD_WALL) == MD_OK,
-                  "add: %s", m.error);
-            CHECK(md_set_nearby_ball(&m) == MD_OK, "rebuild: %s", m.error);
-            bad = th_rows_vs_brute(&m, &want_w);
-            CHECK(bad == 0 && m.nCol == want_w, "%dD scene %d: %d slots differ from the definition, width %d (want %d)",
-                  dims, sc, bad, m.nCol, want_w);
-            /* after moving everything (rows kept, state carried): still exact */
-            for (e = 0; e < m.mNum; e++) { m.aX[e] += (md_real)(0.003 * tc_rand(&seed)); m.aZ[e] += (md_real)(0.003 * tc_rand(&seed)); }
-            CHECK(md_set_nearby_ball(&m) == MD_OK && th_rows_vs_brute(&m, &want_w) == 0 && m.nCol == want_w,
-                  "%dD scene %d after a move: rows differ from the definition", dims, sc);
-            md_model_free(&m);
+    const char *what[3] = {"max overlap", "max force", "contact duration"};
+    int wall, k;
+    TEST("Hertz impact: sphere on sphere and sphere on wall against the analytic answer");
+    for (wall = 0; wall < 2; wall++) {
+        double got[3], want[3], eerr;
+        char name[64];
+        tk_hertz_impact(wall, 0.5, 50, got, want, &eerr);
+        for (k = 0; k < 3; k++) {
+            snprintf(name, sizeof name, "%s %s", wall ? "on wall:" : "two spheres:", what[k]);
+            CHECK_REL(got[k], want[k], 1e-3, name);
         }
+        CHECK(eerr < 1e-3, "%s energy error %.3g over the contact", wall ? "wall" : "spheres", eerr);
+    }
 }
 
-/* the block of tools/bench (FCC, 5 mm spheres on a floor of wall spheres),
-   nx^3 cells, plus one extra element: none (0), an active 100 m away (1),
-   or a wall sphere of radius 100 m under the block, touching it (2) */
-static void th_block(md_model *m, int nx, int extra)
+/* a small bonded, sheared, gravitating scene on a floor, kicked, some bonds
+   breaking: the same steps under two laws must give the same bits */
+static void tcx_scene(md_model *m, int law, md_contact_fn fn, void *user, int ref)
 {
-    const double a = sqrt(2.0) * 0.01, bs[4][3] = {{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}};
-    const int n = 4 * nx * nx * nx, cap = n + 2 * nx * nx + 1;
-    int i, j, k, b, e = 0, f = 0;
-    double *x = (double *)malloc(sizeof(double) * 8 * (size_t)cap), *y = x + cap, *z = y + cap, *r = z + cap;
-    double *wx = r + cap, *wy = wx + cap, *wz = wy + cap, *wr = wz + cap;
     md_model_desc d = md_default_model_desc();
     md_material mat = tc_rock();
-    for (i = 0; i < nx; i++)
-        for (j = 0; j < nx; j++)
-            for (k = 0; k < nx; k++)
-                for (b = 0; b < 4; b++, e++) {
-                    x[e] = (i + bs[b][0]) * a; y[e] = (j + bs[b][1]) * a; z[e] = (k + bs[b][2]) * a; r[e] = 0.005;
-                    if (k == 0 && bs[b][2] == 0) { wx[f] = x[e]; wy[f] = y[e]; wz[f] = -0.01; wr[f] = 0.005; f++; }
-                }
-    if (extra == 1) { x[n] = nx * a + 100; y[n] = 0; z[n] = 0; r[n] = 0.005; }
-    if (extra == 2) { wx[f] = nx * a / 2; wy[f] = nx * a / 2; wz[f] = -0.005 - 100; wr[f] = 100; f++; }
-    d.gravity = 9.81;
+    md_real X[64], Y[64], Z[64], Rr[64], fx[16], fy[16], fz[16], fr[16];
+    md_obj o = {0, X, Y, Z, Rr, NULL}, f = {0, fx, fy, fz, fr, NULL};
+    int a, b, c, id;
+    double R = 0.005;
+    d.gravity = 9.8; d.damping_rate = 0.02;
     md_model_init(m, &d);
-    md_add_material(m, &mat, NULL);
-    th_add(m, n + (extra == 1), x, y, z, r, MD_MODEL);
-    th_add(m, f, wx, wy, wz, wr, MD_WALL);
-    free(x);
-    md_set_nearby_ball(m);
-}
-
-/* processor time of this process, s: other processes' load does not count */
-static double th_now(void) { return (double)clock() / CLOCKS_PER_SEC; }
-
-/* One far element or one huge wall: the rows keep their width, and a
-   rebuild costs about what the plain block's does (the old grid, sized by
-   the bounding box and the largest radius, took 15-30x: one cell for
-   everything; the bound 3x leaves room for noise: processor time, best of
-   7 samples of 3 rebuilds each on one thread, the models taken in turn). */
-static void test_nsearch_far_wall(void)
-{
-    md_model m[3];
-    double best[3] = {1e30, 1e30, 1e30};
-    int k, q, w;
-    TEST("neighbour search: one far element or one huge wall keeps the rows and the rebuild cost");
-    for (k = 0; k < 3; k++) th_block(&m[k], 8, k);
-    CHECK(m[0].nCol == 12 && m[1].nCol == 12 && m[2].nCol == 12, "row widths %d %d %d, want 12 (the block's own)",
-          m[0].nCol, m[1].nCol, m[2].nCol);
-    CHECK(m[2].dSide == m[0].dSide, "dSide with the huge wall %g, without %g: the wall must not count", m[2].dSide,
-          m[0].dSide);
-    CHECK(th_rows_vs_brute(&m[1], &w) == 0 && th_rows_vs_brute(&m[2], &w) == 0, "rows differ from the definition");
-    {   /* a sphere on a wall sphere 1e4 x larger: dSide from the sphere alone (the lower median) */
-        md_model two;
-        double x[2] = {0, 1000.1}, y[2] = {0, 0}, z[2] = {0, 0}, r[2] = {0.1, 1000};
-        md_model_init(&two, NULL);
-        md_add_material(&two, &m[0].Mats[0], NULL);
-        th_add(&two, 1, x, y, z, r, MD_MODEL);
-        th_add(&two, 1, x + 1, y + 1, z + 1, r + 1, MD_WALL);
-        CHECK_REL(two.dSide, 0.4 * 0.1, 1e-15, "dSide of a sphere on a huge wall sphere");
-        md_model_free(&two);
-    }
-    /* the wall is in the rows of the bottom layer: 128 of them */
-    for (k = 0, w = 0; k < m[2].mNum; k++) w += md_find_slot(&m[2], k, m[2].aNum - 2) >= 0;
-    CHECK(w == 128, "%d rows hold the huge wall, want the 128 of the bottom layer", w);
-#ifdef _OPENMP
-    w = omp_get_max_threads();
-    omp_set_num_threads(1); /* processor time of idle threads' spinning would count */
-#endif
-    for (q = 0; q < 7; q++)
-        for (k = 0; k < 3; k++) {
-            double t = th_now();
-            md_set_nearby_ball(&m[k]); md_set_nearby_ball(&m[k]); md_set_nearby_ball(&m[k]);
-            t = (th_now() - t) / 3;
-            if (t < best[k]) best[k] = t;
+    md_add_material(m, &mat, &id);
+    for (c = 0; c < 3; c++)
+        for (b = 0; b < 3; b++)
+            for (a = 0; a < 4; a++) {
+                X[o.n] = (md_real)(a * 1.98 * R); Y[o.n] = (md_real)(b * 1.98 * R);
+                Z[o.n] = (md_real)(2 * R + c * 1.98 * R); Rr[o.n] = (md_real)R; o.n++;
+            }
+    for (b = 0; b < 4; b++)
+        for (a = 0; a < 4; a++) {
+            fx[f.n] = (md_real)(a * 2 * R); fy[f.n] = (md_real)(b * 2 * R); fz[f.n] = 0; fr[f.n] = (md_real)R; f.n++;
         }
-#ifdef _OPENMP
-    omp_set_num_threads(w);
-#endif
-    CHECK(best[1] < 3 * best[0] && best[2] < 3 * best[0], "rebuild %.3g ms plain, %.3g far (%.2fx), %.3g wall (%.2fx)",
-          1e3 * best[0], 1e3 * best[1], best[1] / best[0], 1e3 * best[2], best[2] / best[0]);
-    printf("    rebuild of 2048 elements: plain %.3g ms, far element %.2fx, huge wall %.2fx (best of 7)\n",
-           1e3 * best[0], best[1] / best[0], best[2] / best[0]);
-    for (k = 0; k < 3; k++) md_model_free(&m[k]);
+    md_add_elements(m, &o, id, MD_MODEL, NULL);
+    md_add_elements(m, &f, id, MD_WALL, NULL);
+    md_connect_all(m, 0);
+    for (a = 0; a < 12; a++) m->aBF[a] *= 1e-3; /* weak bonds in the bottom layer break */
+    md_set_contact_law(m, law, fn, user);
+    md_set_standard_dt(m);
+    m->reference_kernel = ref;
+    for (a = 0; a < m->mNum; a++) { m->mVX[a] = (md_real)(0.05 * (a % 5) - 0.1); m->mVZ[a] = (md_real)(-0.02 * (a % 3)); }
 }
 
+static void test_user_law(void)
+{
+    int ref;
+    TEST("user contact law: the linear law as a callback gives the built-in bits");
+    for (ref = 0; ref < 2; ref++) {
+        md_model a, b;
+        tcx_scene(&a, MD_LAW_LINEAR, NULL, NULL, ref);
+        tcx_scene(&b, MD_LAW_USER, tk_linear_fn, NULL, ref);
+        md_step(&a, 3000);
+        md_step(&b, 3000);
+        CHECK(tk_same_bits(&a, &b), "%s kernel: callback and built-in linear differ", ref ? "reference" : "fast");
+        CHECK(a.nCrack > 0, "the scene breaks bonds (%lld cracks)", (long long)a.nCrack);
+        md_model_free(&a); md_model_free(&b);
+    }
+    {   /* Hertz: reference and fast kernel agree bit for bit */
+        md_model a, b;
+        tcx_scene(&a, MD_LAW_HERTZ, NULL, NULL, 0);
+        tcx_scene(&b, MD_LAW_HERTZ, NULL, NULL, 1);
+        md_step(&a, 3000);
+        md_step(&b, 3000);
+        CHECK(tk_same_bits(&a, &b), "Hertz: fast and reference kernel differ");
+        md_model_free(&a); md_model_free(&b);
+    }
+    {   /* refusals leave the law as it was */
+        md_model a;
+        tc_model(&a, 0, 0, 3);
+        CHECK(md_set_contact_law(&a, 7, NULL, NULL) == MD_ERR_ARG && a.contact_law == MD_LAW_LINEAR, "unknown law refused");
+        CHECK(md_set_contact_law(&a, MD_LAW_USER, NULL, NULL) == MD_ERR_ARG, "user law without a callback refused");
+        CHECK(md_set_contact_law(&a, MD_LAW_HERTZ, tk_linear_fn, NULL) == MD_ERR_ARG, "callback with Hertz refused");
+        md_model_free(&a);
+    }
+}
 
-/* ---- 2 and 4. Hertz impacts with materials from elastic constants ---- */
+/* A power law Fn = c Kn (Ri + Rj) sign(e)|e|^b as a callback (MatDEM's shipped
+   example). b = 1.5 behaves like a Hertz law: the impact conserves kinetic +
+   elastic energy, the elastic part being the numerically integrated work
+   (its quadrature error is far below the O(dt^2) Verlet error of 1e-3). */
+static void test_power_law(void)
+{
+    md_model m;
+    md_power_law p = {1.0, 1.5};
+    double R = 0.005, x[2] = {0, 2 * R + 1e-5}, y[2] = {0, 0}, z[2] = {0, 0}, e0, err = 0, k, ms;
+    md_energies en;
+    int s, touched = 0;
+    TEST("user power law: energy of the integrated work is conserved in an impact");
+    tc_model(&m, 0, 0, 3);
+    tc_add(&m, 2, x, y, z, R, MD_MODEL);
+    CHECK(md_set_contact_law(&m, MD_LAW_USER, md_power_law_fn, &p) == MD_OK, "set power law");
+    m.mVX[0] = 0.25; m.mVX[1] = -0.25;
+    k = 0.5 * m.aKN[0]; ms = 0.5 * m.mM[0];
+    m.dT = MD__PI * sqrt(ms / k) / 100; /* the contact lasts longer than the linear one */
+    md_energy(&m, &en);
+    e0 = en.kinetic;
+    for (s = 0; s < 20000; s++) {
+        md_step(&m, 1);
+        if (m.cFilter[0]) touched++;
+        md_energy(&m, &en);
+        if (fabs(en.kinetic + en.elastic - e0) / e0 > err) err = fabs(en.kinetic + en.elastic - e0) / e0;
+        if (touched && !m.cFilter[0]) break;
+    }
+    CHECK(touched > 50, "contact lasted %d steps", touched);
+    CHECK(err < 1e-3, "energy error %.3g", err);
+    CHECK(fabs(m.mVX[1] - m.mVX[0] - 0.5) < 1e-4, "restitution 1: relative speed %.8f", m.mVX[1] - m.mVX[0]);
+    md_model_free(&m);
+}
 
 /* Hertz's impact (Johnson 1985, 11.4; Chung & Ooi 2011, eqs. for tests 1
    and 2): for E*, R*, m* and approach speed v, the largest overlap, the
@@ -199,12 +192,6 @@ static void th_hertz_theory(double Es, double Rs, double ms, double v, double ou
     out[0] = pow(15 * ms * v * v / (16 * Es * sqrt(Rs)), 0.4);
     out[1] = 4.0 / 3.0 * Es * sqrt(Rs) * pow(out[0], 1.5);
     out[2] = 2 * sqrt(MD__PI) * tgamma(1.4) / tgamma(0.9) * out[0] / v;
-}
-
-/* E* of two materials, from their elastic constants (the textbook form) */
-static double th_estar(double E1, double nu1, double E2, double nu2)
-{
-    return 1 / ((1 - nu1 * nu1) / E1 + (1 - nu2 * nu2) / E2);
 }
 
 typedef struct th_impact {
@@ -323,75 +310,6 @@ static void th_impact_init(th_impact *t, const md_material *a, const md_material
     t->a = a; t->b = b; t->Ra = Ra; t->Rb = Rb; t->v = v; t->wall = wall; t->law = MD_LAW_HERTZ; t->watchdog = 1;
     th_theory_of(t, th);
     t->dt = steps_per_contact > 0 ? th[2] / steps_per_contact : 0;
-}
-
-
-
-/* The materials: elastic constants as users give them. Independent answers:
-   the element modulus the Hertz law reads is E / (1 - nu^2) (so a pair's
-   E* is the textbook 1 / ((1 - nu1^2)/E1 + (1 - nu2^2)/E2)), the masses
-   are rho pi d^3 / 6 or rho d^3 / sqrt 2, nu goes to 0.5, and each
-   refusal names the limit that applies. Exact up to rounding: 1e-14. */
-static void test_material_elastic(void)
-{
-    md_material glass, steel, al, rubber, bad, rock, back;
-    md_model m;
-    char why[400];
-    double E1 = 4.8e10, nu1 = 0.2, E2 = 2.1e11, nu2 = 0.29, R1 = 0.01, R2 = 0.02, delta = 1e-5, Es, Rs, f;
-    md_real x[2] = {0, 0}, y[2] = {0, 0}, z[2] = {0, 0}, r[2];
-    md_obj o = {1, x, y, z, r, NULL};
-    int ig, is;
-    TEST("materials from elastic constants: Hertz modulus E/(1 - nu^2), sphere or MatDEM mass, nu to 0.5, named limits");
-    CHECK(md_material_init_elastic(&glass, "glass", E1, nu1, 2800, 0.02, 0.35, MD_MASS_SPHERE) == MD_OK, "glass");
-    CHECK(md_material_init_elastic(&steel, "steel", E2, nu2, 7850, 0.04, 0.3, MD_MASS_MATDEM) == MD_OK, "steel");
-    CHECK(md_material_init_elastic(&al, "aluminium", 7.0e10, 0.33, 2700, 0.2, 0.0, MD_MASS_SPHERE) == MD_OK,
-          "aluminium, nu 0.33 (refused by the lattice map)");
-    CHECK(md_material_init_elastic(&rubber, "rubber", 1e7, 0.5, 1100, 0.01, 0.8, MD_MASS_SPHERE) == MD_OK,
-          "nu 0.5 (incompressible)");
-    CHECK_REL(glass.kn / (MD__PI * 0.01), E1 / (1 - nu1 * nu1), 1e-14, "glass: kn / (pi R) = E / (1 - nu^2)");
-    CHECK_REL(rubber.kn / (MD__PI * 0.005), 1e7 / 0.75, 1e-14, "rubber: kn / (pi R) = 4E/3");
-    CHECK_REL(glass.ks / glass.kn, 2 * (1 - nu1) / (2 - nu1), 1e-14, "ks / kn = 2(1 - nu)/(2 - nu) (Mindlin)");
-    CHECK_REL(glass.mass, 2800 * MD__PI * 0.02 * 0.02 * 0.02 / 6, 1e-14, "sphere mass rho pi d^3 / 6");
-    CHECK_REL(steel.mass, 7850 * 0.04 * 0.04 * 0.04 / sqrt(2.0), 1e-14, "MatDEM mass rho d^3 / sqrt 2");
-    CHECK(glass.kind == MD_MATERIAL_ELASTIC && glass.fb == 0 && glass.fs0 == 0 && glass.mup == 0.35,
-          "elastic kind, no bond strength, mu as given");
-    /* refusals, each naming its limit */
-    CHECK(md_material_init_elastic(&bad, "jelly", 1e7, 0.51, 1000, 0.01, 0.5, MD_MASS_SPHERE) == MD_ERR_MATERIAL &&
-          md_material_check(&bad, why, sizeof why) == MD_ERR_MATERIAL && strstr(why, "isotropic elasticity"),
-          "nu 0.51 refused by elasticity's limit: %s", why);
-    CHECK(md_material_init_elastic(&bad, "x", 1e7, 0.3, 1000, 0.01, 0.5, 7) == MD_ERR_MATERIAL &&
-          md_material_check(&bad, why, sizeof why) == MD_ERR_MATERIAL && strstr(why, "mass rule"),
-          "mass rule 7 refused: %s", why);
-    CHECK(md_material_init(&rock, "aluminium as rock", 7.0e10, 0.33, 1e6, 1e7, 0.6, 2700, 0.01) == MD_ERR_MATERIAL &&
-          md_material_check(&rock, why, sizeof why) == MD_ERR_MATERIAL && strstr(why, "bonded-lattice") &&
-          strstr(why, "md_material_init_elastic"),
-          "nu 0.33 for the lattice map: refused, naming the lattice's limit and the way out: %s", why);
-    /* in a model: the elements scale with radius; the pair force is Hertz with the textbook E* */
-    md_model_init(&m, NULL);
-    md_add_material(&m, &glass, &ig);
-    md_add_material(&m, &steel, &is);
-    r[0] = (md_real)R1; md_add_elements(&m, &o, ig, MD_MODEL, NULL);
-    x[0] = (md_real)(R1 + R2); r[0] = (md_real)R2; md_add_elements(&m, &o, is, MD_MODEL, NULL);
-    CHECK_REL(m.mM[0], 2800 * 4.0 / 3.0 * MD__PI * R1 * R1 * R1, 1e-14, "glass element mass rho 4/3 pi R^3");
-    Es = th_estar(E1, nu1, E2, nu2); Rs = R1 * R2 / (R1 + R2);
-    f = md_hertz_force((md_real)-delta, m.aR[0], m.aR[1], m.aKN[0], m.aKN[1]);
-    CHECK_REL(-f, 4.0 / 3.0 * Es * sqrt(Rs) * pow(delta, 1.5), 1e-13, "glass on steel: Hertz force with E* of the constants");
-    CHECK(md_add_material(&m, &bad, NULL) == MD_ERR_MATERIAL && strstr(m.error, "mass rule"), "add refused: %s", m.error);
-    {   /* the kind and mass rule survive a checkpoint */
-        tk_mem mem = {NULL, 0};
-        md_model b;
-        CHECK(md_checkpoint_write(&m, tk_mem_write, &mem) == MD_OK, "write: %s", m.error);
-        md_model_init(&b, NULL);
-        CHECK(md_checkpoint_load_memory(&b, mem.p, mem.n) == MD_OK, "load: %s", b.error);
-        back = b.Mats[0];
-        CHECK(b.nMat == 2 && back.kind == MD_MATERIAL_ELASTIC && back.mass_rule == MD_MASS_SPHERE &&
-              b.Mats[1].mass_rule == MD_MASS_MATDEM && back.kn == glass.kn, "materials back from the checkpoint");
-        CHECK(md_material_compute(&back) == MD_OK && back.kn == glass.kn && back.mass == glass.mass,
-              "recomputed from its constants: the same values");
-        md_model_free(&b);
-        free(mem.p);
-    }
-    md_model_free(&m);
 }
 
 /* Chung & Ooi (2011), benchmark tests 1 and 2, written with elastic
@@ -550,12 +468,12 @@ static void test_law_aware_dt(void)
     CHECK(t.r == MD_ERR_UNSTABLE, "10 steps per contact with the stiffness of a 10x faster impact refused (%s)", t.error);
 }
 
-static void run_hard_tests(void)
+static void run_laws_tests(void)
 {
-    printf("issue 16: hard cases\n");
-    test_nsearch_brute();
-    test_nsearch_far_wall();
-    test_material_elastic();
+    printf("8. contact laws\n");
+    test_hertz_impact();
+    test_user_law();
+    test_power_law();
     test_chung_ooi();
     test_law_aware_dt();
 }

@@ -1,0 +1,335 @@
+/* Section 16 of matdem.h, pictures. Independent answers: PNGs are decoded
+   by stb_image to the exact pixels (and checked by pngcheck), a PPM is read
+   back byte by byte, jet's anchors come from its definition, pixels are
+   found where projections and Lambert shading worked out by hand put them,
+   and frames are numbered files with the colour range of the first. */
+#include <stdlib.h>
+#if defined(__has_include)
+#if __has_include(<stb/stb_image.h>)
+#define TF_HAVE_STB 1
+#if defined(__GNUC__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wunused-function"
+#pragma GCC diagnostic ignored "-Wsign-compare"
+#pragma GCC diagnostic ignored "-Wunused-parameter"
+#pragma GCC diagnostic ignored "-Wmissing-field-initializers"
+#pragma GCC diagnostic ignored "-Wimplicit-fallthrough"
+#pragma GCC diagnostic ignored "-Wpedantic"
+#endif
+#define STB_IMAGE_IMPLEMENTATION
+#define STBI_ONLY_PNG
+#define STBI_NO_STDIO
+#include <stb/stb_image.h>
+#if defined(__GNUC__)
+#pragma GCC diagnostic pop
+#endif
+#endif
+#endif
+
+/* ---------------------------------------------------------------- PNG */
+/* The built-in PNG (fixed-Huffman deflate, Sub filter) must decode, with a
+   real decoder, to exactly the pixels in memory: a noisy picture (mostly
+   literals, every byte value), a flat one (long matches and far distances)
+   and a 1 x 1 one. */
+static void tf_png_check(const md_image *img, const char *what)
+{
+    tf_sink s = {NULL, 0, 0};
+    CHECK(md_image_png_to(img, tf_sink_write, &s) == MD_OK, "%s: encode", what);
+#ifdef TF_HAVE_STB
+    {
+        int w = 0, h = 0, c = 0;
+        unsigned char *d = stbi_load_from_memory(s.p, (int)s.n, &w, &h, &c, 3);
+        CHECK(d != NULL, "%s: stb_image decodes the PNG (%s)", what, d ? "" : stbi_failure_reason());
+        if (d) {
+            CHECK(w == img->w && h == img->h && c == 3, "%s: %d x %d x %d", what, w, h, c);
+            CHECK(memcmp(d, img->rgb, (size_t)w * h * 3) == 0, "%s: decoded pixels equal the rendered ones", what);
+            stbi_image_free(d);
+        }
+    }
+#endif
+    free(s.p);
+}
+
+static void test_png_roundtrip(void)
+{
+    md_image img;
+    uint32_t seed = 12345;
+    size_t k;
+    int x, y;
+    TEST("PNG: decodes with stb_image to the exact pixels; pngcheck accepts it");
+    md_image_init(&img, 257, 131);
+    for (k = 0; k < (size_t)img.w * img.h * 3; k++) { seed = seed * 1664525u + 1013904223u; img.rgb[k] = (unsigned char)(seed >> 24); }
+    tf_png_check(&img, "noise");
+    for (y = 0; y < img.h; y++) /* flat colour with a few stripes */
+        for (x = 0; x < img.w; x++) {
+            unsigned char *p = img.rgb + ((size_t)y * img.w + x) * 3;
+            p[0] = (unsigned char)(x / 64 * 60); p[1] = 200; p[2] = (unsigned char)(y % 50 == 0 ? 0 : 255);
+        }
+    tf_png_check(&img, "flat");
+    md_image_free(&img);
+    md_image_init(&img, 1, 1);
+    img.rgb[0] = 1; img.rgb[1] = 2; img.rgb[2] = 3;
+    tf_png_check(&img, "1x1");
+    md_image_free(&img);
+    CHECK(md_image_init(&img, 0, 5) == MD_ERR_ARG, "a 0 x 5 picture is refused");
+#if !defined(_WIN32)
+    if (system("command -v pngcheck >/dev/null 2>&1") == 0) {
+        md_image_init(&img, 300, 200);
+        md_image_rect(&img, 20, 20, 120, 90, (const unsigned char *)"\x10\x80\xf0");
+        md_image_text(&img, 10, 150, 2, (const unsigned char *)"\0\0\0", "pngcheck 0123");
+        CHECK(md_image_write_png(&img, "build/tf_check.png") == MD_OK, "write build/tf_check.png");
+        CHECK(system("pngcheck -q build/tf_check.png >/dev/null") == 0, "pngcheck accepts the PNG");
+        md_image_free(&img);
+    } else
+        printf("    (pngcheck not installed: skipped)\n");
+#endif
+}
+
+static void test_ppm(void)
+{
+    md_image img;
+    FILE *f;
+    char magic[3] = {0};
+    int w = 0, h = 0, mx = 0;
+    unsigned char px[6];
+    TEST("PPM: header and bytes read back");
+    md_image_init(&img, 2, 1);
+    memcpy(img.rgb, "\x01\x02\x03\xfa\xfb\xfc", 6);
+    CHECK(md_image_write_ppm(&img, "build/tf.ppm") == MD_OK, "write");
+    f = fopen("build/tf.ppm", "rb");
+    CHECK(f && fscanf(f, "%2s %d %d %d", magic, &w, &h, &mx) == 4 && fgetc(f) == '\n' && fread(px, 1, 6, f) == 6,
+          "read back");
+    if (f) fclose(f);
+    CHECK(strcmp(magic, "P6") == 0 && w == 2 && h == 1 && mx == 255 && memcmp(px, img.rgb, 6) == 0, "P6 2 1 255 + pixels");
+    md_image_free(&img);
+}
+
+/* ---------------------------------------------------------------- views */
+/* jet's anchors, from its definition (MATLAB): independent of the code's
+   trapezoid formula */
+static void test_colormap(void)
+{
+    static const double t[7] = {0, 0.125, 0.375, 0.5, 0.625, 0.875, 1};
+    static const unsigned char want[7][3] = {{0, 0, 128}, {0, 0, 255}, {0, 255, 255}, {128, 255, 128},
+                                            {255, 255, 0}, {255, 0, 0}, {128, 0, 0}};
+    unsigned char c[3];
+    int k;
+    TEST("colour map: jet anchors dark blue, blue, cyan, yellow, red, dark red");
+    for (k = 0; k < 7; k++) {
+        md_colormap(t[k], c);
+        CHECK(tf_same(c, want[k]), "t = %g -> (%d, %d, %d), expected (%d, %d, %d)", t[k], c[0], c[1], c[2],
+              want[k][0], want[k][1], want[k][2]);
+    }
+    md_colormap(-5, c);
+    CHECK(tf_same(c, want[0]), "below the range clamps to the low end");
+    md_colormap(NAN, c);
+    CHECK(tf_same(c, want[0]), "NaN gives the low end, not garbage");
+}
+
+/* 2D: element radius 3 mm with range [0, 8 mm] is value 3/8: the disc's
+   centre is cyan exactly, and the colour bar row nearest in colour to it
+   sits 3/8 of the way up the bar (within a pixel). */
+static void test_colorbar_and_projection_2d(void)
+{
+    md_model m;
+    md_view v;
+    md_image img = {0, 0, NULL};
+    double x[3] = {0, 0.03, -0.03}, y[3] = {0, 0, 0}, z[3] = {0, 0.01, 0}, r[3] = {0.003, 0.002, 0.003};
+    double px, py, frac, range[2];
+    int plot[4], bar[4], row, best = -1, bestd = 1 << 30, yy;
+    unsigned char cyan[3] = {0, 255, 255};
+    TEST("2D view: projection, flat disc colour, colour bar, wall green");
+    tc_model(&m, 0, 0, 2);
+    tf_place(&m, 2, x, y, z, r, NULL, MD_MODEL);
+    tf_place(&m, 1, x + 2, y + 2, z + 2, r + 2, NULL, MD_WALL);
+    v = md_default_view(&m);
+    v.field = MD_FIELD_RADIUS;
+    v.range[0] = 0; v.range[1] = 0.008;
+    v.center[0] = v.center[1] = v.center[2] = 0;
+    v.pixels_per_m = 5000;
+    CHECK(md_render(&m, &v, &img, range) == MD_OK, "render: %s", m.error);
+    CHECK(range[0] == 0 && range[1] == 0.008, "the view's range is used");
+    md_view_layout(&v, plot, bar);
+    /* by hand: 2D looks along +Y with Z up, so x -> right, z -> up */
+    md_view_project(&v, 0.03, 0, 0.01, &px, &py, NULL);
+    CHECK(fabs(px - (0.5 * (plot[0] + plot[2]) + 150)) < 1e-9 && fabs(py - (0.5 * (plot[1] + plot[3]) - 50)) < 1e-9,
+          "projection of (0.03, 0, 0.01): (%g, %g)", px, py);
+    md_view_project(&v, 0, 0, 0, &px, &py, NULL);
+    CHECK(tf_same(tf_px(&img, (int)px, (int)py), cyan), "element 0 (value 3/8) is cyan at its centre: (%d %d %d)",
+          tf_px(&img, (int)px, (int)py)[0], tf_px(&img, (int)px, (int)py)[1], tf_px(&img, (int)px, (int)py)[2]);
+    CHECK(tf_same(tf_px(&img, (int)px + 18, (int)py), v.background), "background just outside its 15-pixel radius");
+    CHECK(!tf_same(tf_px(&img, (int)px + 13, (int)py), v.background), "disc still inside at 13 pixels");
+    md_view_project(&v, -0.03, 0, 0, &px, &py, NULL);
+    CHECK(tf_same(tf_px(&img, (int)px, (int)py), (const unsigned char *)"\x28\xaa\x3c"), "the wall is MatDEM green");
+    for (yy = bar[1]; yy < bar[3]; yy++) {
+        const unsigned char *c = tf_px(&img, (bar[0] + bar[2]) / 2, yy);
+        int d = abs(c[0] - cyan[0]) + abs(c[1] - cyan[1]) + abs(c[2] - cyan[2]);
+        if (d < bestd) { bestd = d; best = yy; }
+    }
+    row = best;
+    frac = (bar[3] - (row + 0.5)) / (double)(bar[3] - bar[1]);
+    CHECK(fabs(frac - 0.375) * (bar[3] - bar[1]) <= 1.0, "colour bar: cyan at %.4f of its height, expected 0.375", frac);
+    md_image_free(&img);
+    md_model_free(&m);
+}
+
+/* 3D looking down -Z: X right, Y up. A sphere nearer the camera hides one
+   behind it whatever the drawing order (z-buffer), and the centre pixel is
+   the base colour times the Lambert shade 0.35 + 0.65 * 0.70. */
+static void test_depth_3d(void)
+{
+    md_model m;
+    md_view v;
+    md_image img = {0, 0, NULL};
+    double x[2] = {0.004, 0}, y[2] = {0, 0}, z[2] = {0.01, 0}, r[2] = {0.005, 0.005};
+    int g[2] = {1, 0};
+    double px, py, pz;
+    const unsigned char *c;
+    unsigned char base[3];
+    TEST("3D view: depth order by z-buffer, shading, filters");
+    tc_model(&m, 0, 0, 3);
+    tf_place(&m, 2, x, y, z, r, g, MD_MODEL); /* the upper (nearer) one first */
+    v = md_default_view(&m);
+    md_view_axis(&v, 'Z', -1);
+    v.field = MD_FIELD_GROUP; v.range[0] = 0; v.range[1] = 1;
+    v.pixels_per_m = 4000;
+    CHECK(md_render(&m, &v, &img, NULL) == MD_OK, "render: %s", m.error);
+    md_view_project(&v, 0.002, 0, 0, &px, &py, &pz);
+    CHECK(fabs(pz) < 1e-15, "depth of z = 0 is 0 looking down from the centre");
+    c = tf_px(&img, (int)px, (int)py); /* overlap: the upper sphere (group 1, red end) wins */
+    CHECK(c[0] > 0 && c[2] == 0, "overlap shows the nearer sphere (got %d %d %d)", c[0], c[1], c[2]);
+    md_view_project(&v, 0.004, 0, 0.01, &px, &py, NULL);
+    md_colormap(1, base);
+    c = tf_px(&img, (int)floor(px), (int)floor(py));
+    {   /* Lambert: the sphere's normal at the pixel centre against the light
+           direction (-0.6, 0.6, 0.529) of the camera frame (right, up, to the
+           camera); the pixel centre is off the sphere's by under a pixel */
+        double rp = 0.005 * v.pixels_per_m, ex = floor(px) + 0.5 - px, ey = floor(py) + 0.5 - py;
+        double n0 = ex / rp, n1 = -ey / rp, n2 = sqrt(1 - n0 * n0 - n1 * n1);
+        int want = (int)(base[0] * (0.35 + 0.65 * (-0.6 * n0 + 0.6 * n1 + 0.529150262212918 * n2)) + 0.5);
+        CHECK(abs(c[0] - want) <= 1 && c[1] == 0 && c[2] == 0, "centre pixel red %d, expected %d", c[0], want);
+    }
+    /* group filter: only group 0, so the pixel of the upper sphere's far edge is now the lower one or background */
+    v.group = 0;
+    CHECK(md_render(&m, &v, &img, NULL) == MD_OK, "render group 0");
+    md_view_project(&v, 0.008, 0, 0.01, &px, &py, NULL);
+    CHECK(tf_same(tf_px(&img, (int)px, (int)py), v.background), "group 1 is filtered out");
+    md_view_project(&v, 0, 0, 0, &px, &py, NULL);
+    c = tf_px(&img, (int)px, (int)py);
+    CHECK(c[2] > 0 && c[0] == 0, "group 0 is drawn (blue end)");
+    /* slice on z: only the upper one */
+    v.group = -1; v.slice_axis = 2; v.slice_lo = 0.005; v.slice_hi = 1;
+    CHECK(md_render(&m, &v, &img, NULL) == MD_OK, "render slice");
+    md_view_project(&v, -0.003, 0, 0, &px, &py, NULL);
+    CHECK(tf_same(tf_px(&img, (int)px, (int)py), v.background), "the lower sphere is outside the slice");
+    /* refusals leave the picture alone and say why */
+    v.width = 3;
+    CHECK(md_render(&m, &v, &img, NULL) == MD_ERR_ARG && strstr(m.error, "picture") != NULL, "a 3-pixel view is refused");
+    v = md_default_view(&m);
+    v.field = MD_FIELD_DISPLACEMENT;
+    CHECK(md_render(&m, &v, &img, NULL) == MD_ERR_ARG && strstr(m.error, "reference") != NULL, "displacement needs a reference");
+    md_image_free(&img);
+    md_model_free(&m);
+}
+
+/* bonds are dark lines between centres; a bond broken by pulling the pair
+   apart is a tensile crack drawn red at the contact point */
+static void test_bonds_cracks(void)
+{
+    md_model m;
+    md_view v;
+    md_image img = {0, 0, NULL};
+    double x[2] = {0, 0.01}, y[2] = {0, 0}, z[2] = {0, 0}, r[2] = {0.005, 0.005};
+    double px, py;
+    const unsigned char ink[3] = {40, 40, 40}, red[3] = {220, 0, 0};
+    TEST("bonds as lines, a tensile crack red at its place");
+    tc_model(&m, 0, 0, 2);
+    tf_place(&m, 2, x, y, z, r, NULL, MD_MODEL);
+    md_connect_all(&m, 1e-9);
+    CHECK(md_bond_count(&m) == 1, "one bond");
+    v = md_default_view(&m);
+    v.show_bonds = 1; v.show_cracks = 1; v.radius_scale = 0.3;
+    v.center[0] = 0.005; v.pixels_per_m = 10000;
+    md_render(&m, &v, &img, NULL);
+    md_view_project(&v, 0.005, 0, 0, &px, &py, NULL);
+    CHECK(tf_same(tf_px(&img, (int)floor(px), (int)floor(py)), ink), "the bond line passes the midpoint");
+    md_set_standard_dt(&m);
+    m.mVX[0] = -5; m.mVX[1] = 5; /* pull apart: the bond breaks in tension */
+    md_step(&m, 200);
+    CHECK(m.nCrack == 1 && m.cracks[0].type == MD_CRACK_TENSILE, "one tensile crack (%lld)", (long long)m.nCrack);
+    md_render(&m, &v, &img, NULL);
+    if (m.nCrack == 1) {
+        md_view_project(&v, m.cracks[0].x, m.cracks[0].y, m.cracks[0].z, &px, &py, NULL);
+        CHECK(tf_same(tf_px(&img, (int)px, (int)py), red), "red mark at the crack point");
+    }
+    md_image_free(&img);
+    md_model_free(&m);
+}
+
+/* one element's contact forces: an element pressed on a wall by gravity has
+   one force, up, of m g; its arrow ends 3 radii above the centre */
+static void test_element_forces(void)
+{
+    md_model m;
+    md_view v;
+    md_image img = {0, 0, NULL};
+    double x[1] = {0}, y[1] = {0}, z[1] = {0.01}, zw[1] = {0}, r[1] = {0.005};
+    double px, py;
+    const unsigned char blue[3] = {0, 60, 230};
+    TEST("element forces: the arrow of the wall's push, compression blue");
+    tc_model(&m, 9.8, 0.5, 2);
+    tf_place(&m, 1, x, y, z, r, NULL, MD_MODEL);
+    tf_place(&m, 1, x, y, zw, r, NULL, MD_WALL);
+    md_set_standard_dt(&m);
+    md_step(&m, 5000);
+    v = md_default_view(&m);
+    v.element = 0; v.radius_scale = 0.5; v.pixels_per_m = 4000;
+    v.center[2] = 0.01;
+    CHECK(md_render(&m, &v, &img, NULL) == MD_OK, "render: %s", m.error);
+    md_view_project(&v, 0, 0, m.aZ[0] + 2.0 * 0.005, &px, &py, NULL); /* on the shaft, 2 of 3 radii up */
+    CHECK(tf_same(tf_px(&img, (int)floor(px), (int)floor(py)), blue), "arrow shaft above the element");
+    md_view_project(&v, 0, 0, m.aZ[0] + 4.0 * 0.005, &px, &py, NULL);
+    CHECK(tf_same(tf_px(&img, (int)floor(px), (int)floor(py)), v.background), "nothing beyond the tip");
+    v.element = 7;
+    CHECK(md_render(&m, &v, &img, NULL) == MD_ERR_ARG, "an element that does not exist is refused");
+    md_image_free(&img);
+    md_model_free(&m);
+}
+
+static void test_frames(void)
+{
+    md_model m;
+    md_frames fr;
+    md_view v;
+    FILE *f0, *f1;
+    double lo;
+    TEST("frames: numbered files, colour range fixed by the first frame");
+    tf_block(&m, 4, 2);
+    v = md_default_view(&m);
+    v.field = MD_FIELD_VELOCITY; v.width = 64; v.height = 48;
+    remove("build/tf_frame_0000.png"); remove("build/tf_frame_0001.png");
+    CHECK(md_frames_init(&fr, "build/tf_frame_", ".png", &v) == MD_OK, "init");
+    CHECK(md_frames_write(&m, &fr) == MD_OK, "frame 0: %s", m.error);
+    lo = fr.view.range[0];
+    CHECK(fr.view.range[0] < fr.view.range[1], "the range is fixed after frame 0");
+    md_step(&m, 50);
+    CHECK(md_frames_write(&m, &fr) == MD_OK && fr.next == 2 && fr.view.range[0] == lo, "frame 1, same range");
+    f0 = fopen("build/tf_frame_0000.png", "rb"); f1 = fopen("build/tf_frame_0001.png", "rb");
+    CHECK(f0 && f1, "build/tf_frame_0000.png and _0001.png exist");
+    if (f0) fclose(f0);
+    if (f1) fclose(f1);
+    md_model_free(&m);
+}
+
+static void run_pictures_tests(void)
+{
+    printf("16. pictures\n");
+    test_png_roundtrip();
+    test_ppm();
+    test_colormap();
+    test_colorbar_and_projection_2d();
+    test_depth_3d();
+    test_bonds_cracks();
+    test_element_forces();
+    test_frames();
+}
