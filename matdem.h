@@ -204,7 +204,7 @@
         worked out like md__heat_friction (work into the spring less its
         change of energy) and booked to the row that owns the pair (OWN), so
         per-element accounts stay the same on any thread count.
-     5. Tests (tests/t_kernel.c, t_stability.c): reference against fast
+     5. Tests (tests/t_kernel.c, t_energy.c, t_stepping.c): reference against fast
         kernel with roll on, 1 against N threads, rebuild every step, the
         energy budget closing with rolling slip, a ball rolling to rest at
         the rate mu_r gives; and every model without rolling keeps its bits
