@@ -32,6 +32,7 @@ def rows(folder):
     pay = load(folder, "pay.csv")
     dts = load(folder, "dt_sweep.csv")
     rock = load(folder, "rock.csv")
+    ab = load(folder, "ab_header.csv")
 
     one = pick(lam, variant="matdem_1thread")
     nob = pick(lam, variant="matdem_1thread_no_budget")
@@ -45,6 +46,8 @@ def rows(folder):
     im = pick(dts, scene="impact", real="double", dt_factor="1")
     blk = "standard block (random packing; default rates)"
     rk = {q: pick(rock, test=blk, quantity=q)["measured_over_target"] for q in ("E", "nu", "Cu", "Tu")}
+    ab1 = [float(r["new_over_old_best"]) for r in ab if r["threads"] == "1"]
+    ab2 = [float(r["new_over_old_best"]) for r in ab if r["threads"] == "2"]
 
     return [
         ("block scene, 32 000 spheres, 1 thread, against LAMMPS 1 rank",
@@ -68,6 +71,8 @@ def rows(folder):
          q4["error1"], "dt_sweep", "`make sweep`"),
         ("impact at the standard dT: error of the contact time",
          im["error1"], "dt_sweep", "`make sweep`"),
+        ("md_step against e8f7207, before the re-layering (block, bonded; best of 21): 1, 2 threads",
+         "%.2f-%.2fx, %.2f-%.2fx" % (min(ab1), max(ab1), min(ab2), max(ab2)), "ab_header", "`make ab-header`"),
         ("bonded rock, standard block: E, nu, Cu, Tu measured / target",
          ", ".join(rk[q] for q in ("E", "nu", "Cu", "Tu")), "rock", "`build/box_uniaxial`"),
     ]
