@@ -626,6 +626,11 @@ typedef struct md_model {
     int nGroup;
     struct md_force_cut *forceCuts; /* md_remove_group_force: pairs of sets */
     int nForceCut;
+    /* plane walls (section 5) and, per active, the shear spring of its
+       contact with each: 3 nPlane values, N (NULL without planes) */
+    struct md_plane *planes;
+    int nPlane;
+    md_real *pFs;
     int nRebuild;               /* neighbour-matrix builds so far */
     unsigned char *rowEvent;    /* internal, per active: its row is in a crack
                                    this step (saved by checkpoints) */
@@ -720,6 +725,29 @@ MD_API md_result md_move_elements(md_model *m, int n, const int *ids,
 MD_API md_result md_set_damping(md_model *m, double vRate);
 /* reset the body forces of all actives to gravity g along -Z (mGZ = -m g) */
 MD_API md_result md_set_gravity(md_model *m, double g);
+
+/* Plane walls: the infinite plane through point with the unit normal
+   (normalised here) pointing to the side the actives are on, of material
+   mat. An active i touches it where its gap (x_i - point).n - R_i is
+   negative. The contact is that of i with a wall element of its own radius
+   made of mat (so a plane is as stiff as MatDEM's wall spheres, however
+   large): linear Kn = kn_i kn_p / (kn_i + kn_p) with kn_p the material's
+   kn at R_i, or Hertz with E* from kn_i / (pi R_i) and kn_p / (pi R_i) and
+   R* = R_i (a user law's contacts with planes are linear). Shear spring
+   and Coulomb friction, min(mu_i, mu_p), as between elements, its history
+   in m->pFs; no bonds. Planes do not move, are not drawn in pictures, and
+   are saved by checkpoints. At most MD_MAX_PLANES. id (may be NULL) gets
+   the plane's index. */
+enum { MD_MAX_PLANES = 64 };
+typedef struct md_plane {
+    double point[3];
+    double normal[3];  /* unit */
+    int mat;
+} md_plane;
+MD_API md_result md_add_plane(md_model *m, const double point[3], const double normal[3], int mat, int *id);
+/* the force the actives put on plane k now (from their positions and the
+   shear springs of the last step), N */
+MD_API md_result md_plane_force(const md_model *m, int k, double f[3]);
 
 /* ==========================================================================
    6. Neighbour matrix
@@ -1480,6 +1508,9 @@ MD_API md_result md_history_write_csv(const md_history *h, const char *path);
                   i32 mat u32 n, n u32 ids ascending; u32 count (<= 32), each
                   cut u32 nA u32 nB, nA + nB u32 ids ascending. Optional:
                   files from before it load with no groups.
+             PLNS the plane walls (section 5), only where there are some,
+                  before the arrays (pFs's entry size is 3 nPlane reals):
+                  u32 count, each f64 point[3] f64 normal[3] i32 mat.
              END  last; nothing follows
    MODL's integer and double lists are length-prefixed and only grow (the
    first files had 11 and 7 entries; watchdog, domain, reference_kernel,
@@ -2136,6 +2167,9 @@ static int md__m_fields_opt(md_model *m, md__field *f, int with_null)
         for (k = 0; k < MD_HEAT_COUNT; k++) MD__F(f, mHeat[k]);
         MD__F(f, mWork); MD__F(f, mEgrav);
     }
+    if (m->nPlane > 0) { /* one entry: the 3 nPlane values of an active */
+        f[n].loc = (void *)&m->pFs; f[n].size = 3 * (size_t)m->nPlane * sizeof(md_real); f[n].name = "pFs"; n++;
+    }
     return n;
 }
 
@@ -2320,7 +2354,7 @@ MD_API void md_model_free(md_model *m)
     n = md__a_fields(m, f); md__free_fields(f, n);
     n = md__m_fields(m, f); md__free_fields(f, n);
     n = md__slot_fields(m, f, 1); md__free_fields(f, n);
-    md__free(m->Mats); md__free(m->cracks);
+    md__free(m->Mats); md__free(m->cracks); md__free(m->planes);
     md__groups_free(m);
     if (m->in) { md__free(m->in->rowScratch); md__free(m->in->nMirror); md__free(m->in->nSpan); }
     md__free(m->in);
@@ -3028,6 +3062,44 @@ MD_API md_result md_set_gravity(md_model *m, double g)
         m->mGZ[i] = (md_real)(-m->mM[i] * g);
     }
     m->in->needPrime = 1;
+    return MD_OK;
+}
+
+/* plane walls: the table grows by one; every active's shear springs move
+   to rows of the new width (the new plane's start at 0). All memory first. */
+MD_API md_result md_add_plane(md_model *m, const double point[3], const double normal[3], int mat, int *id)
+{
+    const int P = m && m->in ? m->nPlane : 0;
+    double len;
+    md_plane *pl;
+    md_real *fs;
+    int i, k;
+    if (!m || !m->in || !point || !normal) return md__fail(m, MD_ERR_ARG, "md_add_plane: NULL argument");
+    for (k = 0; k < 3; k++)
+        if (!md__coord_ok(point[k]) || !(fabs(normal[k]) <= 1e300))
+            return md__fail(m, MD_ERR_ARG, "md_add_plane: the point must be within |x|, |y|, |z| <= %g m and the "
+                            "normal finite", MD_MAX_COORD);
+    len = sqrt(normal[0] * normal[0] + normal[1] * normal[1] + normal[2] * normal[2]);
+    if (!(len > 1e-150) || !isfinite(len)) return md__fail(m, MD_ERR_ARG, "md_add_plane: the normal has no direction");
+    if (mat < 0 || mat >= m->nMat)
+        return md__fail(m, MD_ERR_ARG, "md_add_plane: material %d does not exist (%d materials)", mat, m->nMat);
+    if (P >= MD_MAX_PLANES) return md__fail(m, MD_ERR_ARG, "md_add_plane: at most %d planes", MD_MAX_PLANES);
+    if (m->dims == 2 && normal[1] != 0)
+        return md__fail(m, MD_ERR_ARG, "md_add_plane: 2D model, the normal must lie in the X-Z plane");
+    pl = (md_plane *)md__realloc(m->planes, (size_t)(P + 1) * sizeof *pl);
+    if (!pl) return md__fail(m, MD_ERR_NOMEM, "md_add_plane: out of memory");
+    m->planes = pl; /* (a larger block: the model is as it was) */
+    fs = (md_real *)md__calloc((size_t)m->in->capM * 3 * (P + 1), sizeof(md_real));
+    if (!fs) return md__fail(m, MD_ERR_NOMEM, "md_add_plane: out of memory");
+    for (i = 0; i < m->mNum && P > 0; i++)
+        memcpy(fs + (size_t)i * 3 * (P + 1), m->pFs + (size_t)i * 3 * P, 3 * (size_t)P * sizeof(md_real));
+    md__free(m->pFs);
+    m->pFs = fs;
+    for (k = 0; k < 3; k++) { pl[P].point[k] = point[k]; pl[P].normal[k] = normal[k] / len; }
+    pl[P].mat = mat;
+    m->nPlane = P + 1;
+    m->in->needPrime = 1;
+    if (id) *id = P;
     return MD_OK;
 }
 
@@ -4909,18 +4981,97 @@ MD__INLINE md_real md__advance(md_model *m, int i, const int damp, const int MOV
     return md__advance_k(m, i, &k, damp, MOVES, 0);
 }
 
+/* --- plane walls (section 5) -------------------------------------------- */
+/* active i against plane k: 0 when apart; else the gap (< 0), the pair
+   stiffnesses, friction and the normal force Fn (tension positive), by the
+   model's law (a user law's are linear) */
+typedef struct md__plane_pair { md_real gap, Kn, Ks, mu, Fn; } md__plane_pair;
+static int md__plane_pair_of(const md_model *m, int i, int k, md__plane_pair *q)
+{
+    const md_plane *p = &m->planes[k];
+    const md_material *t = &m->Mats[p->mat];
+    const md_real R = m->aR[i];
+    md_real s, knp;
+    q->gap = (md_real)((m->aX[i] - p->point[0]) * p->normal[0] + (m->aY[i] - p->point[1]) * p->normal[1] +
+                       (m->aZ[i] - p->point[2]) * p->normal[2]) - R;
+    if (!(q->gap < -MD__COMPRESSION_EPS)) return 0;
+    s = R / (md_real)(0.5 * t->d); /* the material at the radius of i, as a wall element would be */
+    knp = (md_real)t->kn * s;
+    q->Kn = md__pair_k(m->aKN[i], knp);
+    q->Ks = md__pair_k(m->aKS[i], (md_real)t->ks * s);
+    q->mu = md__minr(m->aMUp[i], (md_real)t->mup);
+    if (m->contact_law == MD_LAW_HERTZ) {
+        const md_real Ei = m->aKN[i] / ((md_real)MD__PI * R), Ej = knp / ((md_real)MD__PI * R);
+        const md_real Es = Ei + Ej > 0 ? Ei * Ej / (Ei + Ej) : 0, a = -q->gap;
+        q->Fn = -(md_real)(4.0 / 3.0) * Es * sqrt(R) * a * sqrt(a);
+    } else
+        q->Fn = q->Kn * q->gap;
+    return 1;
+}
+
+/* the planes' forces on active i in this step (its displacement aD, the
+   planes still): the normal force, the shear spring stretched by -aD in
+   the contact plane and capped at mu |Fn| (the slip's heat booked to i),
+   into acc; the springs stored in pFs (0 where apart) */
+static void md__plane_row(md_model *m, int i, md__row_acc *acc)
+{
+    md_real *fs = m->pFs + (size_t)i * 3 * m->nPlane;
+    int k;
+    for (k = 0; k < m->nPlane; k++, fs += 3) {
+        const double *n = m->planes[k].normal;
+        md__plane_pair q;
+        md_real t[3], tn, t2, cap;
+        int d;
+        if (!md__plane_pair_of(m, i, k, &q)) { fs[0] = fs[1] = fs[2] = 0; continue; }
+        t[0] = fs[0] - q.Ks * m->aDX[i]; t[1] = fs[1] - q.Ks * m->aDY[i]; t[2] = fs[2] - q.Ks * m->aDZ[i];
+        tn = t[0] * (md_real)n[0] + t[1] * (md_real)n[1] + t[2] * (md_real)n[2];
+        for (d = 0; d < 3; d++) t[d] -= tn * (md_real)n[d];
+        t2 = t[0] * t[0] + t[1] * t[1] + t[2] * t[2];
+        cap = -q.mu * q.Fn;
+        if (t2 > cap * cap) {
+            const md_real c = cap / sqrt(t2);
+            if (m->track_energy && q.Ks > 0) {
+                const md_real tu = -(t[0] * m->aDX[i] + t[1] * m->aDY[i] + t[2] * m->aDZ[i]);
+                m->mHeat[MD_HEAT_FRICTION][i] += (md_real)0.5 * md__heat_friction(t2, cap, c, 1 / q.Ks, tu);
+            }
+            for (d = 0; d < 3; d++) t[d] *= c;
+        }
+        for (d = 0; d < 3; d++) fs[d] = t[d];
+        acc->fx += -q.Fn * (md_real)n[0] + t[0];
+        acc->fy += -q.Fn * (md_real)n[1] + t[1];
+        acc->fz += -q.Fn * (md_real)n[2] + t[2];
+    }
+}
+
 /* the end of row i's step from its contact force, and, when advance and
    the row is not in a crack, the start of its next step (*d2 gets the
    largest squared step). (Out of line, one copy for every variant, it cost
    3-4 % more instructions on every scene: measured, dropped.) */
-MD__INLINE void md__row_end(md_model *m, int i, const md__row_acc *acc, const md_real dt, const int damp,
-                            const int advance, md_real *d2)
+MD__INLINE void md__row_close(md_model *m, int i, const md__row_acc *acc, const md_real dt, const int damp,
+                              const int advance, md_real *d2)
 {
     const md__kin k = md__row_finish(m, i, acc, dt, damp);
     if (advance && !m->rowEvent[i]) {
         const md_real e = md__advance_k(m, i, &k, damp, 0, 1);
         if (e > *d2) *d2 = e;
     } else md__kin_store(m, i, &k);
+}
+
+/* with the plane walls' forces added: out of line, so a model without
+   planes pays one test per row */
+static MD__NOINLINE void md__row_end_planes(md_model *m, int i, const md__row_acc *acc, const md_real dt,
+                                           const int damp, const int advance, md_real *d2)
+{
+    md__row_acc all = *acc;
+    md__plane_row(m, i, &all);
+    md__row_close(m, i, &all, dt, damp, advance, d2);
+}
+
+MD__INLINE void md__row_end(md_model *m, int i, const md__row_acc *acc, const md_real dt, const int damp,
+                            const int advance, md_real *d2)
+{
+    if (m->nPlane) md__row_end_planes(m, i, acc, dt, damp, advance, d2);
+    else md__row_close(m, i, acc, dt, damp, advance, d2);
 }
 
 static int md__team_size(void)
@@ -5336,6 +5487,7 @@ static md_result md__prime(md_model *m)
         F.moved = moves; /* the work of the moves, their shear increments and slip */
         md__row_ref(&h, i, &acc, F);
         md__row_book(m, i, &acc, F);
+        if (m->nPlane) md__plane_row(m, i, &acc);
         if (m->mVFX) { m->mVFX[i] = vfx; m->mVFY[i] = vfy; m->mVFZ[i] = vfz; }
         else vfx = vfy = vfz = 0; /* no damping arrays: no damping yet */
         m->mAX[i] = (fix & 1) ? 0 : (acc.fx + vfx + m->mGX[i]) * im;
@@ -5738,16 +5890,38 @@ static void md__energy_terms(const md_model *m, double *kin, double *ela)
     if (m->nBall)
         for (i = 0; i < m->mNum; i++)
             for (s = 0; s < m->nCol; s++) e += md__slot_elastic(m, i, (size_t)i * m->nCol + s);
+    for (i = 0; i < m->mNum && m->nPlane && m->pFs; i++) /* plane contacts: as md__slot_elastic */
+        for (s = 0; s < m->nPlane; s++) {
+            const md_real *fs = m->pFs + ((size_t)i * m->nPlane + s) * 3;
+            md__plane_pair q;
+            if (!md__plane_pair_of(m, i, s, &q)) continue;
+            e += m->contact_law == MD_LAW_HERTZ ? 0.4 * fabs((double)q.Fn) * -q.gap : 0.5 * (double)q.Kn * q.gap * q.gap;
+            if (q.Ks > 0) e += 0.5 * ((double)fs[0] * fs[0] + (double)fs[1] * fs[1] + (double)fs[2] * fs[2]) / q.Ks;
+        }
     *kin = k;
     *ela = e;
+}
+
+MD_API md_result md_plane_force(const md_model *m, int k, double f[3])
+{
+    int i, d;
+    if (!m || !m->in || !f || k < 0 || k >= m->nPlane) return MD_ERR_ARG;
+    f[0] = f[1] = f[2] = 0;
+    for (i = 0; i < m->mNum && m->pFs; i++) { /* minus the force on each active */
+        const md_real *fs = m->pFs + ((size_t)i * m->nPlane + k) * 3;
+        md__plane_pair q;
+        if (!md__plane_pair_of(m, i, k, &q)) continue;
+        for (d = 0; d < 3; d++) f[d] -= -(double)q.Fn * m->planes[k].normal[d] + fs[d];
+    }
+    return MD_OK;
 }
 
 MD_API md_result md_energy_reset(md_model *m)
 {
     double k, e;
     int i, h;
-    if (!m || !m->in) return MD_ERR_ARG;
     md_result r = MD_OK;
+    if (!m || !m->in) return MD_ERR_ARG;
     if (!m->track_energy)
         return md__fail(m, MD_ERR_STATE, "md_energy_reset: the model was made with track_energy = 0");
     if (m->in->anyMoved && m->mNum > 0) { /* book the moves first: their work is before the reset */
@@ -8960,6 +9134,18 @@ static void md__ckw_grps(md__buf *b, const md_model *m)
     }
 }
 
+/* PLNS: the plane walls (section 5), written only where there are some */
+static void md__ckw_plns(md__buf *b, const md_model *m)
+{
+    int k, d;
+    md__buf_le(b, (uint64_t)m->nPlane, 4);
+    for (k = 0; k < m->nPlane; k++) {
+        for (d = 0; d < 3; d++) md__buf_le(b, md__dbits(m->planes[k].point[d]), 8);
+        for (d = 0; d < 3; d++) md__buf_le(b, md__dbits(m->planes[k].normal[d]), 8);
+        md__buf_le(b, (uint32_t)m->planes[k].mat, 4);
+    }
+}
+
 MD_API md_result md_checkpoint_write(md_model *m, md_write_fn write, void *user)
 {
     md__ckw w;
@@ -8976,6 +9162,7 @@ MD_API md_result md_checkpoint_write(md_model *m, md_write_fn write, void *user)
     b.n = 0; md__ckw_mats(&b, m); md__ckw_chunk(&w, "MATS", &b);
     b.n = 0; md__ckw_crks(&b, m); md__ckw_chunk(&w, "CRKS", &b);
     b.n = 0; md__ckw_grps(&b, m); md__ckw_chunk(&w, "GRPS", &b);
+    if (m->nPlane > 0) { b.n = 0; md__ckw_plns(&b, m); md__ckw_chunk(&w, "PLNS", &b); } /* before ARAY: pFs's size */
     /* ARAY: every array of the three tables, straight from memory */
     n = md__a_fields(m, f); md__ckw_table(&w, 'a', f, n, (uint64_t)m->aNum);
     n = md__m_fields(m, f); md__ckw_table(&w, 'm', f, n, (uint64_t)m->mNum);
@@ -9051,7 +9238,7 @@ static int md__ckr_skip(md__ckr *r, uint64_t n)
 typedef struct md__ckl {
     md__ckr r;
     md_model t;
-    int have_modl, have_mats, have_crks, have_grps;
+    int have_modl, have_mats, have_crks, have_grps, have_plns;
     int nomem; /* the refusal was memory, not the file: MD_ERR_NOMEM */
     char why[240];
     /* where things are in the file, for the validation's messages: each
@@ -9535,6 +9722,45 @@ static int md__ck_rows(md__ckl *L)
     return 1;
 }
 
+/* PLNS: u32 nPlane, each { f64 point[3], f64 normal[3], i32 mat } */
+static int md__ck_plns(md__ckl *L, const unsigned char *p, uint64_t len)
+{
+    md_model *t = &L->t;
+    uint64_t n, k;
+    int d;
+    if (len < 4) return md__ck_bad(L, "PLNS chunk too short");
+    n = md__unle(p, 4);
+    if (n < 1 || n > MD_MAX_PLANES || len != 4 + n * 52) return md__ck_bad(L, "PLNS chunk: bad count or length");
+    t->planes = (md_plane *)md__calloc((size_t)n, sizeof(md_plane));
+    if (!t->planes) return md__ck_nomem(L, "");
+    for (k = 0; k < n; k++) {
+        const unsigned char *e = p + 4 + 52 * k;
+        md_plane *q = &t->planes[k];
+        double len2 = 0;
+        for (d = 0; d < 3; d++) {
+            q->point[d] = md__bitsd(md__unle(e + 8 * d, 8));
+            q->normal[d] = md__bitsd(md__unle(e + 24 + 8 * d, 8));
+            len2 += q->normal[d] * q->normal[d];
+            if (!md__coord_ok(q->point[d]) || !isfinite(q->normal[d]))
+                return md__ck_bad(L, "PLNS chunk: plane %d: a point outside the bounds or a normal not finite", (int)k);
+        }
+        if (!(fabs(len2 - 1) < 1e-9)) return md__ck_bad(L, "PLNS chunk: plane %d: the normal is not a unit vector", (int)k);
+        q->mat = (int)(int32_t)(uint32_t)md__unle(e + 48, 4);
+        if (q->mat < 0) return md__ck_bad(L, "PLNS chunk: plane %d: material %d", (int)k, q->mat);
+    }
+    t->nPlane = (int)n; /* before the arrays: pFs's entry size depends on it */
+    return 1;
+}
+
+/* the chunks with one reader each: MODL 0, MATS 1, CRKS 2, GRPS 3, PLNS 4 */
+static int md__ck_chunk_kind(const char *tag)
+{
+    static const char *const kinds[5] = {"MODL", "MATS", "CRKS", "GRPS", "PLNS"};
+    int c;
+    for (c = 0; c < 5; c++) if (strcmp(tag, kinds[c]) == 0) return c;
+    return -1;
+}
+
 /* the finished model must be one the library can step: all arrays there,
    optional sets complete, then everything the kernel relies on */
 static int md__ck_validate(md__ckl *L)
@@ -9565,6 +9791,15 @@ static int md__ck_validate(md__ckl *L)
     for (k = 0; k < t->nGroup; k++) /* md_group_mat2model indexes Mats by it */
         if (t->groups[k].mat >= t->nMat)
             return md__ck_bad(L, "group '%s': material %d does not exist", t->groups[k].name, t->groups[k].mat);
+    for (k = 0; k < t->nPlane; k++) {
+        size_t e;
+        if (t->planes[k].mat >= t->nMat || (t->dims == 2 && t->planes[k].normal[1] != 0))
+            return md__ck_bad(L, "plane %d: material %d does not exist, or a 2D model's plane leaves X-Z", k,
+                              t->planes[k].mat);
+        for (e = 0; e < 3 * (size_t)t->nPlane * t->mNum; e++)
+            if (!isfinite(t->pFs[e])) return md__ck_bad(L, "pFs[%llu] = %g: must be finite", (unsigned long long)e,
+                                                      (double)t->pFs[e]);
+    }
     return 1;
 }
 
@@ -9590,7 +9825,7 @@ static int md__ck_parse(md__ckl *L)
         uint64_t len, left;
         uint32_t crc;
         char tag[5];
-        int ok = 1, end = 0;
+        int ok = 1, end = 0, c;
         L->r.run = 0;
         if (!md__ckr_read(&L->r, b, 12)) return md__ck_bad(L, "truncated: no END chunk");
         memcpy(tag, b, 4); tag[4] = 0;
@@ -9601,21 +9836,21 @@ static int md__ck_parse(md__ckl *L)
                               (unsigned long long)len, (unsigned long long)(left >= 4 ? left - 4 : 0));
         if (strcmp(tag, "ARAY") == 0) ok = md__ck_array(L, len);
         else if (strcmp(tag, "END ") == 0) { end = 1; if (len) return md__ck_bad(L, "END chunk not empty"); }
-        else if (strcmp(tag, "MODL") == 0 || strcmp(tag, "MATS") == 0 || strcmp(tag, "CRKS") == 0 ||
-                 strcmp(tag, "GRPS") == 0) {
-            /* GRPS is optional (files of before the group table have none) */
-            int *seen = tag[1] == 'O' ? &L->have_modl : tag[1] == 'A' ? &L->have_mats :
-                        tag[1] == 'R' && tag[0] == 'C' ? &L->have_crks : &L->have_grps;
+        else if ((c = md__ck_chunk_kind(tag)) >= 0) {
+            /* GRPS and PLNS are optional (files of before the group table
+               have none; a model without planes writes none) */
+            int *seen = c == 0 ? &L->have_modl : c == 1 ? &L->have_mats : c == 2 ? &L->have_crks :
+                        c == 3 ? &L->have_grps : &L->have_plns;
             unsigned char *p;
             if (*seen) return md__ck_bad(L, "chunk '%s' appears twice", tag);
-            if (tag[1] != 'O' && !L->have_modl) return md__ck_bad(L, "chunk '%s' before MODL", tag);
+            if (c != 0 && !L->have_modl) return md__ck_bad(L, "chunk '%s' before MODL", tag);
             p = (unsigned char *)md__alloc((size_t)len, 1); /* len <= bytes left */
             if (!p) return md__ck_nomem(L, "");
-            if (tag[1] == 'O') L->at_modl = L->r.pos;
-            if (tag[1] == 'A') L->at_mats = L->r.pos;
+            if (c == 0) L->at_modl = L->r.pos;
+            if (c == 1) L->at_mats = L->r.pos;
             ok = md__ckr_read(&L->r, p, len);
-            if (ok) ok = tag[1] == 'O' ? md__ck_modl(L, p, len) : tag[1] == 'A' ? md__ck_mats(L, p, len) :
-                         tag[0] == 'C' ? md__ck_crks(L, p, len) : md__ck_grps(L, p, len);
+            if (ok) ok = c == 0 ? md__ck_modl(L, p, len) : c == 1 ? md__ck_mats(L, p, len) :
+                         c == 2 ? md__ck_crks(L, p, len) : c == 3 ? md__ck_grps(L, p, len) : md__ck_plns(L, p, len);
             *seen = 1;
             md__free(p);
         } else

@@ -362,3 +362,34 @@ static int tp_chain(md_model *m, int n)
     md_set_standard_dt(m);
     return m->aNum - 2;
 }
+
+/* a heap of loose balls (radius 5 mm, jittered lattice, random velocities)
+   dropped into the corner of three planes (floor z = 0, walls x = 0 and
+   y = 0), with friction; more rows than the threading threshold. Used by
+   the kernel and checkpoint tests of plane walls. */
+static void tp_plane_heap(md_model *m, int nx)
+{
+    double x[1], y[1], z[1];
+    const double o[3] = {0, 0, 0}, nz[3] = {0, 0, 1}, nx_[3] = {1, 0, 0}, ny[3] = {0, 1, 0};
+    unsigned seed = 7u;
+    int i, j, k;
+    tc_model(m, 9.8, 0, 3);
+    for (k = 0; k < nx; k++)
+        for (j = 0; j < nx; j++)
+            for (i = 0; i < nx; i++) {
+                x[0] = 0.005 + 0.011 * i + 4e-6 * tc_rand(&seed); /* the first row touches a wall or not */
+                y[0] = 0.005 + 0.011 * j + 4e-6 * tc_rand(&seed);
+                z[0] = 0.005 + 0.011 * k;
+                tc_add(m, 1, x, y, z, 0.005, MD_MODEL);
+            }
+    for (i = 0; i < m->mNum; i++) {
+        m->mVX[i] = (md_real)(0.2 * tc_rand(&seed));
+        m->mVY[i] = (md_real)(0.2 * tc_rand(&seed));
+        if (i < nx * nx) /* the first layer rests on the floor at its static overlap */
+            m->aZ[i] = (md_real)(0.005 - m->mM[i] * 9.8 / (0.5 * m->aKN[i]));
+    }
+    md_add_plane(m, o, nz, 0, NULL);
+    md_add_plane(m, o, nx_, 0, NULL);
+    md_add_plane(m, o, ny, 0, NULL);
+    md_set_standard_dt(m);
+}

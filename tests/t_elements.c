@@ -181,6 +181,53 @@ static void test_refusals(void)
     md_model_free(&m);
 }
 
+/* A plane wall (md_add_plane) holds a ball as a wall element of the
+   ball's own radius and material would, however large the plane: at rest
+   under gravity the ball sinks m g / Kn with Kn = kn / 2 (equal springs in
+   series; statics), and the plane carries -m g (md_plane_force). Checked
+   after damped settling: 1e-6 of the sink (the damping force left, v ~ 0).
+   Refusals leave the model as it was; a renumbering carries each active's
+   plane springs with it. */
+static void test_plane_rest(void)
+{
+    md_model m;
+    const double o[3] = {0, 0, 0}, up[3] = {0, 0, 2}, tilt[3] = {0, 0.5, 1}, bad[3] = {0, 0, 0};
+    const double nanp[3] = {NAN, 0, 0};
+    double x[2] = {0, 0.05}, y[2] = {0, 0}, z[2] = {0.005, 0.005}, f[3], sink, fs0[3];
+    unsigned long long before;
+    int id = -1, k;
+    TEST("plane wall: a ball rests m g / (kn/2) deep, the plane carries m g; refusals; renumbering");
+    tc_model(&m, 9.8, 0.5, 3);
+    tc_add(&m, 2, x, y, z, 0.005, MD_MODEL);
+    CHECK(md_add_plane(&m, o, up, 0, &id) == MD_OK && id == 0 && m.planes[0].normal[2] == 1, "a floor: %s", m.error);
+    before = tc_digest(&m);
+    CHECK(md_add_plane(&m, o, bad, 0, NULL) == MD_ERR_ARG && md_add_plane(&m, nanp, up, 0, NULL) == MD_ERR_ARG &&
+          md_add_plane(&m, o, up, 3, NULL) == MD_ERR_ARG && m.nPlane == 1 && tc_digest(&m) == before,
+          "a zero normal, a NaN point, a missing material refused, nothing changed: %s", m.error);
+    md_set_standard_dt(&m);
+    md_step(&m, 20000);
+    sink = m.mM[0] * 9.8 / (0.5 * m.aKN[0]);
+    CHECK_REL(0.005 - m.aZ[0], sink, 1e-6, "sink m g / Kn");
+    CHECK(md_plane_force(&m, 0, f) == MD_OK, "plane force");
+    CHECK_REL(-f[2], 2 * m.mM[0] * 9.8, 1e-6, "the plane carries both balls' weight");
+    /* a tilted plane puts a shear spring on a ball; a renumbering keeps it
+       with the ball (the other ball becomes a wall, ball 1 becomes 0) */
+    md_model_free(&m);
+    tc_model(&m, 9.8, 0.5, 3);
+    x[1] = 0.3;
+    tc_add(&m, 2, x, y, z, 0.005, MD_MODEL);
+    md_add_plane(&m, o, tilt, 0, NULL);
+    m.aZ[1] = m.aZ[0] = (md_real)(0.005 / cos(atan(0.5)) + 0.3 * 0); /* on the plane z = -y / 2 at y = 0 */
+    md_set_standard_dt(&m);
+    md_step(&m, 2000);
+    for (k = 0; k < 3; k++) fs0[k] = m.pFs[3 + k];
+    CHECK(fabs(fs0[1]) > 0, "ball 1 holds a shear spring on the tilted plane (%g N)", fs0[1]);
+    CHECK(md_define_wall_element(&m, 1, (const int[]){0}, NULL) == MD_OK && m.mNum == 1, "%s", m.error);
+    CHECK(m.pFs[0] == (md_real)fs0[0] && m.pFs[1] == (md_real)fs0[1] && m.pFs[2] == (md_real)fs0[2],
+          "the spring moved with the ball to row 0");
+    md_model_free(&m);
+}
+
 static void run_elements_tests(void)
 {
     printf("4-5. the model and its elements\n");
@@ -188,4 +235,5 @@ static void run_elements_tests(void)
     test_fixed_dof();
     test_renumber_physics();
     test_refusals();
+    test_plane_rest();
 }

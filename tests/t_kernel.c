@@ -348,6 +348,40 @@ static void test_threads_hertz_clumps(void)
 #endif
 }
 
+/* Plane walls in both kernels and on 1 and 2 threads: a heap of loose
+   balls dropped into a corner of three planes, with friction; the same
+   bits everywhere (positions, velocities, heats, the plane springs). */
+static void test_plane_kernels(void)
+{
+    md_model a, b;
+    int k;
+    TEST("plane walls: fast = reference kernel, 1 = 2 threads, bit for bit");
+    for (k = 0; k < 2; k++) {
+        tp_plane_heap(&a, 12);
+        tp_plane_heap(&b, 12);
+        if (k == 0) b.reference_kernel = 1;
+#ifdef _OPENMP
+        omp_set_num_threads(1);
+        md_step(&a, 300);
+        omp_set_num_threads(k == 0 ? 1 : 2);
+        md_step(&b, 300);
+#else
+        if (k == 1) { md_model_free(&a); md_model_free(&b); break; }
+        md_step(&a, 300);
+        md_step(&b, 300);
+#endif
+        {
+            size_t e, nz = 0;
+            for (e = 0; e < 3 * (size_t)a.nPlane * a.mNum; e++) nz += a.pFs[e] != 0;
+            CHECK(nz > 100, "%zu plane springs hold a force", nz);
+        }
+        CHECK(a.mNum > 1000 && tk_same(&a, &b) &&
+              !memcmp(a.pFs, b.pFs, 3 * (size_t)a.nPlane * a.mNum * sizeof(md_real)),
+              k == 0 ? "fast and reference kernels" : "1 and 2 threads");
+        md_model_free(&a); md_model_free(&b);
+    }
+}
+
 static void run_kernel_tests(void)
 {
     printf("9. the row kernel\n");
@@ -360,4 +394,5 @@ static void run_kernel_tests(void)
     test_uniform_shortcut();
     test_slip_head_on();
     test_threads_hertz_clumps();
+    test_plane_kernels();
 }

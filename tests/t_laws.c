@@ -468,6 +468,61 @@ static void test_law_aware_dt(void)
     CHECK(t.r == MD_ERR_UNSTABLE, "10 steps per contact with the stiffness of a 10x faster impact refused (%s)", t.error);
 }
 
+/* Chung & Ooi (2011) test 2 on a plane wall: the aluminium sphere (E 70
+   GPa, nu 0.3, R 0.1 m, 0.2 m/s) against a rigid plane (md_add_plane of a
+   material 1e6 x stiffer), no friction. Hertz theory (Johnson 1985 11.4;
+   E* = E / (1 - nu^2) of the sphere, R* = R, m* = m): max overlap
+   (15 m v^2 / (16 E* sqrt R))^(2/5), max force (4/3) E* sqrt(R) d^1.5,
+   contact time 2.87 (m^2 / (R E*^2 v))^(1/5). At T/1000 (dT / 20) the
+   integration error is below 1e-5 (1e-6 measured); the contact time is
+   counted in whole steps, 1.5e-6 s of 7.3e-4 s: 5e-3 covers the count and
+   the theory's rounded 2.87. The paper's curve: 11.37 kN peak. */
+static void test_plane_hertz(void)
+{
+    md_model m;
+    md_model_desc d = md_default_model_desc();
+    md_material al, rigid;
+    md_real x[1] = {0}, y[1] = {0}, z[1] = {(md_real)(0.1 + 1e-7)}, r[1] = {0.1};
+    md_obj o = {1, x, y, z, r, NULL};
+    const double p0[3] = {0, 0, 0}, nn[3] = {0, 0, 1}, v = 0.2;
+    double f[3], dmax = 0, fmax = 0, tc = 0, Es, M, dth;
+    int k, ia, ir, bad = 0;
+    TEST("plane wall, Hertz: Chung & Ooi test 2 (a sphere on a rigid plane) against Hertz theory");
+    d.gravity = 0; d.shear = 0;
+    md_model_init(&m, &d);
+    md_material_init_elastic(&al, "al", 7.0e10, 0.30, 2699, 0.2, 0.0, MD_MASS_SPHERE);
+    md_material_init_elastic(&rigid, "rigid", 7.0e16, 0.30, 2699, 0.2, 0.0, MD_MASS_SPHERE);
+    md_add_material(&m, &al, &ia);
+    md_add_material(&m, &rigid, &ir);
+    md_add_elements(&m, &o, ia, MD_MODEL, NULL);
+    md_set_contact_law(&m, MD_LAW_HERTZ, NULL, NULL);
+    CHECK(md_add_plane(&m, p0, nn, ir, NULL) == MD_OK, "%s", m.error);
+    m.mVZ[0] = (md_real)-v;
+    m.impact_speed = v;
+    md_set_standard_dt(&m);
+    m.dT /= 20;
+    for (k = 0; k < 400000 && !(tc > 0 && m.aZ[0] > 0.1); k++) {
+        bad |= md_step(&m, 1) != MD_OK;
+        if (m.aZ[0] < 0.1) {
+            tc += m.dT;
+            if (0.1 - m.aZ[0] > dmax) dmax = 0.1 - m.aZ[0];
+            md_plane_force(&m, 0, f);
+            if (-f[2] > fmax) fmax = -f[2];
+        }
+    }
+    CHECK(!bad, "stepped: %s", m.error);
+    Es = th_estar(7.0e10, 0.30, 7.0e16, 0.30);
+    M = 2699 * 4.0 / 3.0 * MD__PI * 0.001;
+    dth = pow(15 * M * v * v / (16 * Es * sqrt(0.1)), 0.4);
+    CHECK_REL(m.mM[0], M, 1e-12, "sphere mass");
+    CHECK_REL(dmax, dth, 1e-5, "max overlap");
+    CHECK_REL(fmax, 4.0 / 3.0 * Es * sqrt(0.1) * pow(dth, 1.5), 1e-5, "max force");
+    CHECK_REL(tc, 2.87 * pow(M * M / (0.1 * Es * Es * v), 0.2), 5e-3, "contact time");
+    CHECK_REL(fmax, 11.37e3, 1e-2, "peak force against the paper's curve");
+    CHECK(m.mVZ[0] > 0 && fabs(m.mVZ[0] / v - 1) < 1e-4, "rebounds at %g m/s (elastic)", (double)m.mVZ[0]);
+    md_model_free(&m);
+}
+
 static void run_laws_tests(void)
 {
     printf("8. contact laws\n");
@@ -476,4 +531,5 @@ static void run_laws_tests(void)
     test_power_law();
     test_chung_ooi();
     test_law_aware_dt();
+    test_plane_hertz();
 }

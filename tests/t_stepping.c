@@ -517,6 +517,38 @@ static void test_move_acceleration(void)
     md_model_free(&m);
 }
 
+/* Coulomb friction on a plane wall: an element sliding at u0 on a floor
+   plane stops after u0^2 / (2 mu g) (mu = min of the element's 0.5 and
+   the plane material's), the
+   friction heat equals the initial kinetic energy, and the budget closes.
+   Started at the static overlap (no bouncing). Tolerances as for the
+   sliding test on a wall element above (the stop resolved to one step). */
+static void test_plane_slide(void)
+{
+    md_model m;
+    const double o[3] = {0, 0, 0}, up[3] = {0, 0, 1};
+    double R = 0.005, g = 9.8, mu = 0.5, u0 = 0.5, x[1] = {0}, y[1] = {0}, z[1];
+    md_energies e;
+    int k;
+    TEST("plane wall: a sliding element stops after u0^2/(2 mu g), its kinetic energy turned to heat");
+    tc_model(&m, g, 0, 3);
+    z[0] = R;
+    tc_add(&m, 1, x, y, z, R, MD_MODEL);
+    m.aMUp[0] = (md_real)mu;
+    m.aZ[0] = (md_real)(R - m.mM[0] * g / (0.5 * m.aKN[0]));
+    md_add_plane(&m, o, up, 0, NULL);
+    if (m.Mats[0].mup < mu) mu = m.Mats[0].mup;
+    m.mVX[0] = (md_real)u0;
+    md_set_standard_dt(&m);
+    md_energy_reset(&m);
+    for (k = 0; k < 400000 && !(fabs(m.mVX[0]) < 1e-9 && k > 1000); k++) md_step(&m, 1);
+    CHECK_REL(m.aX[0], u0 * u0 / (2 * mu * g), 1e-3, "stopping distance");
+    md_energy(&m, &e);
+    CHECK_REL(e.heat[MD_HEAT_FRICTION], 0.5 * m.mM[0] * u0 * u0, 1e-3, "friction heat = initial kinetic energy");
+    CHECK(e.budget_relative < 1e-4, "budget %g", e.budget_relative);
+    md_model_free(&m);
+}
+
 static void run_stepping_tests(void)
 {
     printf("10. stepping\n");
@@ -535,4 +567,5 @@ static void run_stepping_tests(void)
     test_drift_bound();
     test_overlap_detector();
     test_move_acceleration();
+    test_plane_slide();
 }
