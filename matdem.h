@@ -896,6 +896,9 @@ MD_API md_result md_set_standard_dt(md_model *m);
      md_step returns MD_ERR_NOMEM; the bonds broke and their heat is booked,
      but the cracks that found no room are missing from m->cracks (nCrack
      counts those logged). The model is otherwise as after a success.
+   - an energy account not finite at the end of the call (watchdog on,
+     track_energy: a force near the overflow): MD_ERR_UNSTABLE after all n
+     steps; the model is as after them.
    - the watchdog (MD_ERR_UNSTABLE: an element not finite, moving more than
      dSide / 2 in one step, or out of the domain set by md_set_domain; or dT
      above the limit at the check every 1000 steps), or an element not
@@ -5639,6 +5642,20 @@ static md_real md__step_finish(md_model *m, int damp, int advance, int more, md_
     return step2;
 }
 
+/* the first active whose heats, work or gravity energy is not finite, or -1
+   (md_step's watchdog, once per call: the positions stay finite while a
+   force near the overflow books an infinite heat) */
+static int md__account_bad(const md_model *m)
+{
+    int i, h;
+    for (i = 0; i < m->mNum; i++) {
+        int bad = !isfinite(m->mWork[i]) || !isfinite(m->mEgrav[i]);
+        for (h = 0; h < MD_HEAT_COUNT; h++) bad |= !isfinite(m->mHeat[h][i]);
+        if (bad) return i;
+    }
+    return -1;
+}
+
 MD_API md_result md_step(md_model *m, int64_t n)
 {
     md__drift_bound bound = {0, 1};
@@ -5668,6 +5685,9 @@ MD_API md_result md_step(md_model *m, int64_t n)
         step2 = md__step_finish(m, damp, advance, k + 1 < n && r == MD_OK, adv2);
     }
     if (!m->reference_kernel) md__mirror_sync(m);
+    if (r == MD_OK && m->watchdog && m->track_energy && (k = md__account_bad(m)) >= 0)
+        r = md__fail(m, MD_ERR_UNSTABLE, "md_step: step %lld: an energy account of element %d is not finite (a "
+                     "contact force overflows: a contact law or a value out of scale)", (long long)m->step, (int)k);
     return r != MD_OK ? r : lost;
 }
 
@@ -5924,16 +5944,17 @@ MD_API md_result md_energy_reset(md_model *m)
     if (!m || !m->in) return MD_ERR_ARG;
     if (!m->track_energy)
         return md__fail(m, MD_ERR_STATE, "md_energy_reset: the model was made with track_energy = 0");
-    if (m->in->anyMoved && m->mNum > 0) { /* book the moves first: their work is before the reset */
+    md__energy_terms(m, &k, &e); /* refused before anything changes */
+    if (isfinite(k + e) && m->in->anyMoved && m->mNum > 0) { /* book the moves first: their work is before the reset */
         if (m->contact_law == MD_LAW_USER && !m->contact_fn)
             return md__fail(m, MD_ERR_STATE, "md_energy_reset: user contact law without its callback (a loaded "
                             "checkpoint?): call md_set_contact_law");
         if ((r = md__ensure_rows(m)) != MD_OK)
             return md__fail(m, r, "md_energy_reset: building nBall: %s", md_result_string(r));
         r = md__prime(m); /* fails only for the crack log: then the cracks are lost, not the reset */
+        md__energy_terms(m, &k, &e);
     }
-    md__energy_terms(m, &k, &e);
-    if (!isfinite(k + e))
+    if (!isfinite(k + e)) /* (after the moves were booked only if they made it so) */
         return md__fail(m, MD_ERR_UNSTABLE, "md_energy_reset: the mechanical energy is not finite (kinetic %g J, "
                         "elastic %g J): a velocity, stiffness or overlap overflows", k, e);
     for (i = 0; i < m->mNum; i++) {

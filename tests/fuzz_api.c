@@ -208,8 +208,9 @@ static void fz_after(fz *F, const char *call, md_result r, int flags)
 /* steps a call would take, so that valid but long runs are skipped */
 static int fz_cheap(fz *F, double x)
 {
-    int64_t s = md_standard_balance_steps(&F->m, x);
-    return s >= 0 && s <= FZ_MAX_STEPS && (int64_t)F->m.mNum * (s + 1) < 400000;
+    /* element-steps, counted in rows of 12 slots (a huge element widens them) */
+    const int64_t s = md_standard_balance_steps(&F->m, x), w = F->m.nCol > 12 ? F->m.nCol : 12;
+    return s >= 0 && s <= FZ_MAX_STEPS && (int64_t)F->m.mNum * (s + 1) * w / 12 < 400000;
 }
 
 static void fz_power_law(void *user, const md_contact_slots *in, md_real *Fn) { md_power_law_fn(user, in, Fn); }
@@ -403,12 +404,12 @@ static void op_step(fz *F)
     } else if (w == 1 && F->have_h) {
         int64_t n = fz_int(F, 0, 40);
         fz_log(F, "md_history_run(%lld)", (long long)n);
-        if (F->m.mNum * (n + 1) > 400000) return;
+        if ((int64_t)F->m.mNum * (n + 1) * (F->m.nCol > 12 ? F->m.nCol : 12) / 12 > 400000) return;
         r = md_history_run(&F->m, &F->h, n, NULL, NULL);
     } else {
         int64_t n = fz_int(F, 0, 40);
         if (n == INT_MAX || n == (1 << 30) || n == 46341) return; /* valid and long */
-        if (F->m.mNum * (n + 1) > 400000) return;
+        if ((int64_t)F->m.mNum * (n + 1) * (F->m.nCol > 12 ? F->m.nCol : 12) / 12 > 400000) return;
         fz_log(F, "md_step(%lld)", (long long)n);
         r = md_step(&F->m, n);
     }
@@ -807,6 +808,7 @@ static int fz_run_case(const unsigned char *data, size_t size, char *why, size_t
 }
 
 #ifndef FUZZ_API_NO_ENTRY
+#include <fcntl.h>
 #include <signal.h>
 #include <sys/time.h>
 #include <unistd.h>
@@ -819,6 +821,12 @@ static void fz_on_timeout(int sig)
         static const char msg[] = "fuzz_api: case over its time limit (a hang?); calls so far:\n";
         if (write(2, msg, sizeof msg - 1) < 0) {}
         if (write(2, fz_current->log, fz_current->nlog) < 0) {}
+#ifdef FUZZ_API_MAIN /* keep the input, as fz_fail does (open and write are safe here) */
+        {
+            const int fd = open("fuzz_api_failed.bin", O_WRONLY | O_CREAT | O_TRUNC, 0644);
+            if (fd >= 0) { if (write(fd, fz_current->p, fz_current->n) < 0) {} close(fd); }
+        }
+#endif
     }
     abort();
 }

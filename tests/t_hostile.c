@@ -591,6 +591,31 @@ static void test_hostile_overflow(void)
     th_snap(&m, &ck);
     CHECK(md_energy_reset(&m) == MD_ERR_UNSTABLE && th_same(&m, &ck) && isfinite(m.energy0),
           "kinetic energy of 1e200 m/s refused, nothing changed: %s", m.error);
+    {   /* with a move pending too: refused before the move is booked (seed 25) */
+        const int w[1] = {1};
+        const md_real dx[1] = {1e-6}, zz[1] = {0};
+        CHECK(md_move_elements(&m, 1, w, dx, zz, zz) == MD_OK, "%s", m.error);
+        th_snap(&m, &ck);
+        CHECK(md_energy_reset(&m) == MD_ERR_UNSTABLE && th_same(&m, &ck), "and with a move pending: %s", m.error);
+    }
+    md_model_free(&m);
+    /* a force near the overflow (a power law of coefficient 1e300) books an
+       infinite heat while positions stay finite for a step: md_step stops
+       (MD_ERR_UNSTABLE) rather than return MD_OK with it (seed 21) */
+    th_model(&m, 3);
+    th_row(&m, 2, 0.0095, 0.0, MD_MODEL);
+    law.c = 1e300;
+    md_set_contact_law(&m, MD_LAW_USER, md_power_law_fn, &law);
+    md_set_standard_dt(&m);
+    {
+        md_result r = MD_OK;
+        int k, h, finite = 1;
+        for (k = 0; k < 50 && r == MD_OK; k++) {
+            r = md_step(&m, 1);
+            for (h = 0; h < MD_HEAT_COUNT && r == MD_OK; h++) finite &= isfinite(m.mHeat[h][0]) && isfinite(m.mHeat[h][1]);
+        }
+        CHECK(r == MD_ERR_UNSTABLE && finite, "stopped (%s), and every MD_OK step left finite accounts", m.error);
+    }
     md_model_free(&m);
     free(ck.p);
 }
