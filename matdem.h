@@ -2466,6 +2466,7 @@ static void md__init_active(md_model *m, int i)
     if (m->mVFX) m->mVFX[i] = m->mVFY[i] = m->mVFZ[i] = 0;
     m->mFix[i] = (unsigned char)(m->dims == 2 ? 2 : 0);
     m->rowEvent[i] = 0;
+    if (m->pFs) memset(m->pFs + (size_t)i * 3 * m->nPlane, 0, 3 * (size_t)m->nPlane * sizeof(md_real));
     if (m->track_energy) {
         for (k = 0; k < MD_HEAT_COUNT; k++) m->mHeat[k][i] = 0;
         m->mWork[i] = m->mEgrav[i] = 0;

@@ -341,11 +341,22 @@ static void op_move(fz *F)
 
 static void op_settings(fz *F)
 {
-    unsigned w = fz_u8(F) % 6;
+    unsigned w = fz_u8(F) % 7;
     double v = fz_dbl(F, 0, 1);
     md_result r = MD_OK;
     fz_before(F);
     switch (w) {
+    case 6: { /* a plane wall: a floor or a side, tilted a little, or hostile */
+        double p[3], n[3], f[3];
+        int k, mat = fz_int(F, 0, 1);
+        for (k = 0; k < 3; k++) { p[k] = fz_dbl(F, -0.01, 0.01); n[k] = fz_dbl(F, -0.2, 0.2); }
+        n[fz_u8(F) % 3] += 1;
+        if (F->m.dims == 2 && fz_u8(F) < 250) n[1] = 0;
+        fz_log(F, "md_add_plane(p %g %g %g n %g %g %g mat %d)", p[0], p[1], p[2], n[0], n[1], n[2], mat);
+        r = md_add_plane(&F->m, p, n, mat, NULL);
+        if (F->m.nPlane > 0) (void)md_plane_force(&F->m, 0, f);
+        break;
+    }
     case 0: fz_log(F, "md_set_damping(%g)", v); r = md_set_damping(&F->m, v); break;
     case 1: fz_log(F, "md_set_gravity(%g)", 20 * v); r = md_set_gravity(&F->m, 20 * v); break;
     case 2: fz_log(F, "md_set_standard_dt"); r = md_set_standard_dt(&F->m); break;
@@ -796,7 +807,10 @@ static int fz_run_case(const unsigned char *data, size_t size, char *why, size_t
     md_material_init(&rock, "rock", 3e9, 0.2, 1e6, 1e7, 0.6, 2600, 0.01);
     md_add_material(&F.m, &rock, &id);
     F.law.c = 1; F.law.b = 1;
-    for (k = 0; k < FZ_MAX_OPS && F.pos < F.n && !F.failed; k++) fz_ops[fz_u8(&F) % FZ_NOPS](&F);
+    /* a model of more than 200 000 slots (a huge active widens every row)
+       ends the case: each call's checks copy the model twice */
+    for (k = 0; k < FZ_MAX_OPS && F.pos < F.n && !F.failed && (int64_t)F.m.mNum * F.m.nCol <= 200000; k++)
+        fz_ops[fz_u8(&F) % FZ_NOPS](&F);
     md_model_free(&F.m);
     if (F.have_h) md_history_free(&F.h);
     md_image_free(&F.img);

@@ -60,7 +60,9 @@ static int fc_invariants(md_model *m, int finite, char *why, size_t nwhy)
             if (!p) FC_BAD("array %s missing", f[k].name);
             if (fc_alloc_size(p) < cap * f[k].size)
                 FC_BAD("array %s holds %zu bytes, capacity %zu x %zu needs more", f[k].name, fc_alloc_size(p), cap, f[k].size);
-            if ((uintptr_t)p % f[k].size) FC_BAD("array %s misaligned", f[k].name);
+            /* aligned for its type: an entry of one value, or of several reals (pFs) */
+            if ((uintptr_t)p % ((f[k].size & (f[k].size - 1)) == 0 ? f[k].size : sizeof(md_real)))
+                FC_BAD("array %s misaligned", f[k].name);
             if (!finite || f[k].size != sizeof(md_real) || strcmp(f[k].name, "nBall") == 0) continue;
             for (e = 0; e < cnt; e++) {
                 md_real x = ((const md_real *)p)[e];
