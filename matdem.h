@@ -302,7 +302,7 @@
      2. Results and messages
      3. Materials: macro <-> micro parameters
      4. The model: arrays, description, life cycle, the group table
-     5. Elements: adding, model <-> wall, fixed DOF, explicit moves
+     5. Elements: adding, model <-> wall, fixed DOF, explicit moves, planes
      6. Neighbour matrix: cell grid, rows, state kept across rebuilds
      7. Bonds and the crack log
      8. Contact laws: the normal force (linear, Hertz, user callback)
@@ -682,7 +682,7 @@ typedef struct md_force_cut {
 } md_force_cut;
 
 /* ==========================================================================
-   5. Elements: adding, model <-> wall, fixed DOF, explicit moves
+   5. Elements: adding, model <-> wall, fixed DOF, explicit moves, planes
    ========================================================================== */
 /* The bounds every call that sets positions or radii keeps, and the
    checkpoint loader with it (manual, "Bounds"): |x|, |y|, |z| <= MD_MAX_COORD,
@@ -2420,7 +2420,7 @@ MD_API md_result md_add_material(md_model *m, const md_material *mat, int *id)
 }
 
 /* ==========================================================================
-   5. Elements: adding, model <-> wall, fixed DOF, explicit moves
+   5. Elements: adding, model <-> wall, fixed DOF, explicit moves, planes
    ========================================================================== */
 static int md__valid_id(const md_model *m, int id) { return id >= 0 && id < m->aNum - 1; }
 
