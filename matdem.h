@@ -5831,7 +5831,8 @@ MD_API int64_t md_standard_balance_steps(const md_model *m, double x)
 MD_API md_result md_balance_standard(md_model *m, double x)
 {
     int64_t n;
-    if (!m || !m->in || !(x >= 0) || !isfinite(x)) return md__fail(m, MD_ERR_ARG, "md_balance_standard: x must be >= 0 and finite");
+    if (!m || !m->in || !(x >= 0) || !isfinite(x))
+        return md__fail(m, MD_ERR_ARG, "md_balance_standard: x must be >= 0 and finite");
     if ((n = md_standard_balance_steps(m, x)) < 0)
         return md__fail(m, MD_ERR_ARG, "md_balance_standard: x = %g asks for more than 2^62 steps", x);
     return md_step(m, n);
@@ -7038,7 +7039,8 @@ MD_API md_result md_box_set_platen_stress(md_model *m, md_box *box, int platen, 
 
 MD_API md_result md_box_set_gravity(md_model *m, md_box *box, double g)
 {
-    if (!m || !m->in || !box || !isfinite(g)) return md__fail(m, MD_ERR_ARG, "md_box_set_gravity: need a box and a finite g");
+    if (!m || !m->in || !box || !isfinite(g))
+        return md__fail(m, MD_ERR_ARG, "md_box_set_gravity: need a box and a finite g");
     box->gravity = g;
     md__box_loads(m, box);
     return MD_OK;
@@ -7119,7 +7121,8 @@ MD_API md_result md_box_reduce_gravity(md_model *m, md_box *box, int times)
 {
     md_result r;
     int k;
-    if (!m || !m->in || !box || times < 0) return md__fail(m, MD_ERR_ARG, "md_box_reduce_gravity: need a box and times >= 0");
+    if (!m || !m->in || !box || times < 0)
+        return md__fail(m, MD_ERR_ARG, "md_box_reduce_gravity: need a box and times >= 0");
     for (k = 0; k < times; k++) {
         if ((r = md_box_set_gravity(m, box, box->gravity / 10)) != MD_OK) return r;
         if ((r = md_step(m, 200)) != MD_OK) return r;
@@ -9351,7 +9354,8 @@ static int md__ck_modl(md__ckl *L, const unsigned char *p, uint64_t len)
     t->overlap_limit = dv[14];
     if (!(t->overlap_limit >= 0)) return md__ck_bad(L, "MODL chunk: overlap limit out of range");
     t->impact_speed = dv[15];
-    if (!(t->impact_speed >= 0) || !isfinite(t->impact_speed)) return md__ck_bad(L, "MODL chunk: impact speed out of range");
+    if (!(t->impact_speed >= 0) || !isfinite(t->impact_speed))
+        return md__ck_bad(L, "MODL chunk: impact speed out of range");
     /* the element and active arrays must all be in the rest of the file:
        a count larger than that is a lie, refused before any allocation */
     need = v[0] * md__table_bytes(f, md__a_fields(t, f));
