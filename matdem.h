@@ -1315,7 +1315,8 @@ typedef struct md_image {
 } md_image;
 
 
-/* a white w x h picture (free with md_image_free) */
+/* a white w x h picture (free with md_image_free; an image that holds one
+   must be freed first: init does not) */
 MD_API md_result md_image_init(md_image *img, int w, int h);
 MD_API void md_image_free(md_image *img);
 /* binary PPM (P6) */
@@ -3406,10 +3407,12 @@ static int md__search(const md_model *m, md__grid *g, int e, int c, const int *n
     return n;
 }
 
-/* cells of a box of cell coordinates (a double: it may not fit anything) */
+/* cells of a box of cell coordinates (a double: it may not fit anything;
+   the differences too, the coordinates reaching +-2^62) */
 static double md__box_cells(const int64_t *lo, const int64_t *hi)
 {
-    return ((double)(hi[0] - lo[0]) + 1) * ((double)(hi[1] - lo[1]) + 1) * ((double)(hi[2] - lo[2]) + 1);
+    return ((double)hi[0] - (double)lo[0] + 1) * ((double)hi[1] - (double)lo[1] + 1) *
+           ((double)hi[2] - (double)lo[2] + 1);
 }
 
 /* the grid box of a level (its n elements ids[0 .. n-1], positions P, cell

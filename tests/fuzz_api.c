@@ -693,7 +693,7 @@ static void op_box(fz *F)
     default: {
         int t = fz_int(F, 0, 1);
         fz_log(F, "md_box_reduce_gravity(%d)", t);
-        if (t > 1 || !fz_cheap(F, 1) || F->m.mNum * 200 * t > 200000) return;
+        if (t > 1 || !fz_cheap(F, 1) || (t > 0 && (int64_t)F->m.mNum * 200 * t > 200000)) return;
         r = md_box_reduce_gravity(&F->m, &F->box, t);
         break;
     }
@@ -726,6 +726,7 @@ static void op_picture(fz *F)
     } else if (w == 1) {
         int s = fz_int(F, 1, 4), x = fz_int(F, -10, 60), y = fz_int(F, -10, 60);
         fz_log(F, "md_image_text / md_text_width(scale %d at %d %d)", s, x, y);
+        md_image_free(&F->img); /* init does not free what the image held */
         if (md_image_init(&F->img, 64, 48) == MD_OK) {
             md_image_text(&F->img, x, y, s, ink, "Hello 46341");
             md_image_line(&F->img, x, y, fz_int(F, -10, 60), fz_int(F, -10, 60), ink);
