@@ -645,6 +645,25 @@ static void test_hostile_dead_model(void)
     }
 }
 
+/* With the watchdog off, stepping may carry an element far outside the
+   bounds; the neighbour search must still work without undefined
+   behaviour: cell coordinates clamp at +-2^62 and the count of a box of
+   them overflowed int64 (UBSan, API fuzzer seeds 41 and 42). Elements at
+   +-1e300 and one at the origin: the rows are still the pairwise ones. */
+static void test_hostile_far_out(void)
+{
+    md_model m;
+    TEST("hostile: elements at +-1e300 (the watchdog off) still give the rows, no overflow");
+    th_model(&m, 3);
+    th_row(&m, 40, 0.0099, 0.0, MD_MODEL);
+    m.watchdog = 0;
+    m.aX[0] = (md_real)-1e300; m.aX[39] = (md_real)1e300;
+    CHECK(md_set_nearby_ball(&m) == MD_OK, "%s", m.error);
+    CHECK(md_find_slot(&m, 1, 0) < 0 && md_find_slot(&m, 1, 2) >= 0 && md_find_slot(&m, 38, 39) < 0,
+          "the far ones have no neighbours, the others theirs");
+    md_model_free(&m);
+}
+
 static void run_hostile_tests(void)
 {
     test_hostile_renumber();
@@ -661,5 +680,6 @@ static void run_hostile_tests(void)
     test_hostile_padding();
     test_hostile_overflow();
     test_hostile_dead_model();
+    test_hostile_far_out();
     test_hostile_corpus();
 }
