@@ -735,9 +735,10 @@ MD_API md_result md_set_gravity(md_model *m, double g);
    kn at R_i, or Hertz with E* from kn_i / (pi R_i) and kn_p / (pi R_i) and
    R* = R_i (a user law's contacts with planes are linear). Shear spring
    and Coulomb friction, min(mu_i, mu_p), as between elements, its history
-   in m->pFs; no bonds. Planes do not move, are not drawn in pictures, and
-   are saved by checkpoints. At most MD_MAX_PLANES. id (may be NULL) gets
-   the plane's index. */
+   in m->pFs; no bonds. An explicit move of an element against a plane
+   books its work as against another element. Planes do not move, are not
+   drawn in pictures, and are saved by checkpoints. At most MD_MAX_PLANES.
+   id (may be NULL) gets the plane's index. */
 enum { MD_MAX_PLANES = 64 };
 typedef struct md_plane {
     double point[3];
@@ -4993,14 +4994,14 @@ MD__INLINE md_real md__advance(md_model *m, int i, const int damp, const int MOV
    stiffnesses, friction and the normal force Fn (tension positive), by the
    model's law (a user law's are linear) */
 typedef struct md__plane_pair { md_real gap, Kn, Ks, mu, Fn; } md__plane_pair;
-static int md__plane_pair_of(const md_model *m, int i, int k, md__plane_pair *q)
+static int md__plane_pair_at(const md_model *m, int i, int k, md_real x, md_real y, md_real z, md__plane_pair *q)
 {
     const md_plane *p = &m->planes[k];
     const md_material *t = &m->Mats[p->mat];
     const md_real R = m->aR[i];
     md_real s, knp;
-    q->gap = (md_real)((m->aX[i] - p->point[0]) * p->normal[0] + (m->aY[i] - p->point[1]) * p->normal[1] +
-                       (m->aZ[i] - p->point[2]) * p->normal[2]) - R;
+    q->gap = (md_real)((x - p->point[0]) * p->normal[0] + (y - p->point[1]) * p->normal[1] +
+                       (z - p->point[2]) * p->normal[2]) - R;
     if (!(q->gap < -MD__COMPRESSION_EPS)) return 0;
     s = R / (md_real)(0.5 * t->d); /* the material at the radius of i, as a wall element would be */
     knp = (md_real)t->kn * s;
@@ -5016,20 +5017,47 @@ static int md__plane_pair_of(const md_model *m, int i, int k, md__plane_pair *q)
     return 1;
 }
 
+static int md__plane_pair_of(const md_model *m, int i, int k, md__plane_pair *q)
+{
+    return md__plane_pair_at(m, i, k, m->aX[i], m->aY[i], m->aZ[i], q);
+}
+
+/* work of an explicit move of i (aM) against plane k: the trapezoid of the
+   force before it (at x - aD, the old spring) and after (o, t), as
+   md__move_work books a pair's */
+static md_real md__plane_move_work(const md_model *m, int i, int k, const md_real *fs, md_real Fn, const md_real t[3])
+{
+    const double *n = m->planes[k].normal;
+    md__plane_pair q0;
+    md_real g[3], w = 0;
+    int d;
+    const int was = md__plane_pair_at(m, i, k, m->aX[i] - m->aDX[i], m->aY[i] - m->aDY[i], m->aZ[i] - m->aDZ[i], &q0);
+    for (d = 0; d < 3; d++) g[d] = (was ? -q0.Fn * (md_real)n[d] + fs[d] : 0) - Fn * (md_real)n[d] + t[d];
+    w -= g[0] * m->aMX[i] + g[1] * m->aMY[i] + g[2] * m->aMZ[i];
+    return (md_real)0.5 * w;
+}
+
 /* the planes' forces on active i in this step (its displacement aD, the
    planes still): the normal force, the shear spring stretched by -aD in
    the contact plane and capped at mu |Fn| (the slip's heat booked to i),
-   into acc; the springs stored in pFs (0 where apart) */
-static void md__plane_row(md_model *m, int i, md__row_acc *acc)
+   into acc; the springs stored in pFs (0 where apart). moves: the step is
+   of explicit moves (md__prime), whose work goes to acc too. */
+static void md__plane_row(md_model *m, int i, md__row_acc *acc, int moves)
 {
     md_real *fs = m->pFs + (size_t)i * 3 * m->nPlane;
     int k;
+    moves = moves && (m->aMX[i] != 0 || m->aMY[i] != 0 || m->aMZ[i] != 0);
     for (k = 0; k < m->nPlane; k++, fs += 3) {
         const double *n = m->planes[k].normal;
         md__plane_pair q;
         md_real t[3], tn, t2, cap;
         int d;
-        if (!md__plane_pair_of(m, i, k, &q)) { fs[0] = fs[1] = fs[2] = 0; continue; }
+        if (!md__plane_pair_of(m, i, k, &q)) {
+            const md_real zero[3] = {0, 0, 0};
+            if (moves) acc->work += md__plane_move_work(m, i, k, fs, 0, zero);
+            fs[0] = fs[1] = fs[2] = 0;
+            continue;
+        }
         t[0] = fs[0] - q.Ks * m->aDX[i]; t[1] = fs[1] - q.Ks * m->aDY[i]; t[2] = fs[2] - q.Ks * m->aDZ[i];
         tn = t[0] * (md_real)n[0] + t[1] * (md_real)n[1] + t[2] * (md_real)n[2];
         for (d = 0; d < 3; d++) t[d] -= tn * (md_real)n[d];
@@ -5043,6 +5071,7 @@ static void md__plane_row(md_model *m, int i, md__row_acc *acc)
             }
             for (d = 0; d < 3; d++) t[d] *= c;
         }
+        if (moves) acc->work += md__plane_move_work(m, i, k, fs, q.Fn, t);
         for (d = 0; d < 3; d++) fs[d] = t[d];
         acc->fx += -q.Fn * (md_real)n[0] + t[0];
         acc->fy += -q.Fn * (md_real)n[1] + t[1];
@@ -5070,7 +5099,7 @@ static MD__NOINLINE void md__row_end_planes(md_model *m, int i, const md__row_ac
                                            const int damp, const int advance, md_real *d2)
 {
     md__row_acc all = *acc;
-    md__plane_row(m, i, &all);
+    md__plane_row(m, i, &all, 0);
     md__row_close(m, i, &all, dt, damp, advance, d2);
 }
 
@@ -5493,8 +5522,8 @@ static md_result md__prime(md_model *m)
         md_real vfx = -m->mVis[i] * m->mVX[i], vfy = -m->mVis[i] * m->mVY[i], vfz = -m->mVis[i] * m->mVZ[i];
         F.moved = moves; /* the work of the moves, their shear increments and slip */
         md__row_ref(&h, i, &acc, F);
+        if (m->nPlane) md__plane_row(m, i, &acc, moves); /* before the books: the moves' work on planes */
         md__row_book(m, i, &acc, F);
-        if (m->nPlane) md__plane_row(m, i, &acc);
         if (m->mVFX) { m->mVFX[i] = vfx; m->mVFY[i] = vfy; m->mVFZ[i] = vfz; }
         else vfx = vfy = vfz = 0; /* no damping arrays: no damping yet */
         m->mAX[i] = (fix & 1) ? 0 : (acc.fx + vfx + m->mGX[i]) * im;

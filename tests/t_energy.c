@@ -147,6 +147,43 @@ static void test_move_then_reset(void)
     md_model_free(&a); md_model_free(&b);
 }
 
+/* An explicit move of an element into a plane wall: its work is booked
+   as for a pair. Independent answer: pressing a free ball into the floor
+   by delta (no gravity, linear law) stores (1/2) Kn delta^2, Kn = kn / 2,
+   all of it done by the move (exact for the trapezoid of a linear
+   spring: 1e-12); and a reset right after the move gives the budget of a
+   reset before it (1e-9 of the scale, as for pairs). */
+static void test_plane_move_work(void)
+{
+    md_model a, b;
+    md_energies ea, eb;
+    const double o[3] = {0, 0, 0}, up[3] = {0, 0, 1};
+    double x[1] = {0}, y[1] = {0}, z[1] = {0.005};
+    const int id[1] = {0};
+    const md_real d[1] = {-2e-6}, zero[1] = {0};
+    md_model *mm[2];
+    int k;
+    TEST("plane wall: an explicit move into it books (1/2) Kn delta^2 of work; reset after the move closes the budget");
+    mm[0] = &a; mm[1] = &b;
+    for (k = 0; k < 2; k++) {
+        tc_model(mm[k], 0, 0, 3);
+        tc_add(mm[k], 1, x, y, z, 0.005, MD_MODEL);
+        md_add_plane(mm[k], o, up, 0, NULL);
+        md_set_standard_dt(mm[k]);
+        md_step(mm[k], 1);
+    }
+    md_energy_reset(&a);
+    CHECK(md_move_elements(&a, 1, id, zero, zero, d) == MD_OK && md_move_elements(&b, 1, id, zero, zero, d) == MD_OK,
+          "moves: %s", a.error);
+    md_energy_reset(&b);
+    md_step(&a, 200); md_step(&b, 200);
+    md_energy(&a, &ea); md_energy(&b, &eb);
+    CHECK_REL(ea.work, 0.25 * a.aKN[0] * 4e-12, 1e-12, "the move's work, (1/2) (kn/2) delta^2");
+    CHECK(fabs(ea.budget - eb.budget) <= 1e-9 * ea.scale && ea.budget_relative < 1e-3,
+          "budgets %.6e J (reset, move) and %.6e J (move, reset), relative %.2e", ea.budget, eb.budget, ea.budget_relative);
+    md_model_free(&a); md_model_free(&b);
+}
+
 static void run_energy_tests(void)
 {
     printf("11. energy bookkeeping\n");
@@ -154,4 +191,5 @@ static void run_energy_tests(void)
     test_damped_budget();
     test_move_rounded_away();
     test_move_then_reset();
+    test_plane_move_work();
 }
