@@ -736,8 +736,9 @@ MD_API md_result md_set_gravity(md_model *m, double g);
    R* = R_i (a user law's contacts with planes are linear). Shear spring
    and Coulomb friction, min(mu_i, mu_p), as between elements, its history
    in m->pFs; no bonds. An explicit move of an element against a plane
-   books its work as against another element. Planes do not move, are not
-   drawn in pictures, and are saved by checkpoints. At most MD_MAX_PLANES.
+   books its work as against another element. Planes do not move; pictures
+   draw those seen edge-on (a 2D view's floor) as a line; checkpoints save
+   them. At most MD_MAX_PLANES.
    id (may be NULL) gets the plane's index. */
 enum { MD_MAX_PLANES = 64 };
 typedef struct md_plane {
@@ -8309,6 +8310,33 @@ static void md__draw_bonds(md__scene *s)
         }
 }
 
+/* plane walls seen edge-on (the normal across the view direction) as a
+   line in the walls' green across the plot; other planes are not drawn */
+static void md__draw_planes(md__scene *s, const unsigned char c[3])
+{
+    const md_model *m = s->m;
+    const double w = s->v.pixels_per_m > 0 ? 2.0 * (s->v.width + s->v.height) / s->v.pixels_per_m : 0;
+    int k, q;
+    for (k = 0; k < m->nPlane && w > 0 && isfinite(w); k++) {
+        const md_plane *p = &m->planes[k];
+        double t[3], a[3], b[3], along, dc;
+        md__cross(p->normal, s->d, t);
+        if (fabs(p->normal[0] * s->d[0] + p->normal[1] * s->d[1] + p->normal[2] * s->d[2]) > 1e-6) continue;
+        md__norm3(t);
+        /* the point of the line nearest the view's centre, then w each way */
+        dc = (s->v.center[0] - p->point[0]) * p->normal[0] + (s->v.center[1] - p->point[1]) * p->normal[1] +
+             (s->v.center[2] - p->point[2]) * p->normal[2];
+        along = (s->v.center[0] - p->point[0]) * t[0] + (s->v.center[1] - p->point[1]) * t[1] +
+                (s->v.center[2] - p->point[2]) * t[2];
+        for (q = 0; q < 3; q++) {
+            const double o = s->v.center[q] - dc * p->normal[q] - along * t[q];
+            a[q] = o - w * t[q];
+            b[q] = o + w * t[q];
+        }
+        md__draw_line3(s, a, b, c, 0);
+    }
+}
+
 static void md__draw_cracks(md__scene *s)
 {
     const md_model *m = s->m;
@@ -8517,6 +8545,7 @@ MD_API md_result md_render(md_model *m, const md_view *view, md_image *img, doub
         else md_colormap((val[e] - s.lo) / (s.hi - s.lo), c);
         md__draw_ball(&s, e, c);
     }
+    md__draw_planes(&s, wall);
     if (s.v.show_bonds) md__draw_bonds(&s);
     if (s.v.show_cracks) md__draw_cracks(&s);
     md__draw_forces(&s);

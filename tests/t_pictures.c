@@ -321,6 +321,32 @@ static void test_frames(void)
     md_model_free(&m);
 }
 
+/* A plane wall seen edge-on (a 2D model's floor) is drawn as a line in the
+   walls' green: the pixel of a point on it, well away from any element, is
+   green; the background a few pixels above it is untouched. */
+static void test_plane_picture(void)
+{
+    md_model m;
+    md_view v;
+    md_image img = {0, 0, NULL};
+    double x[1] = {0}, y[1] = {0}, z[1] = {0.01}, r[1] = {0.003}, px, py;
+    const double o[3] = {0, 0, -0.005}, up[3] = {0, 0, 1};
+    const unsigned char green[3] = {40, 170, 60};
+    TEST("plane wall: drawn edge-on as a line in the walls' green");
+    tc_model(&m, 0, 0, 2);
+    tf_place(&m, 1, x, y, z, r, NULL, MD_MODEL);
+    md_add_plane(&m, o, up, 0, NULL);
+    v = md_default_view(&m);
+    v.center[0] = v.center[1] = v.center[2] = 0;
+    v.pixels_per_m = 5000;
+    CHECK(md_render(&m, &v, &img, NULL) == MD_OK, "render: %s", m.error);
+    md_view_project(&v, 0.03, 0, -0.005, &px, &py, NULL);
+    CHECK(tf_same(tf_px(&img, (int)floor(px), (int)floor(py)), green), "the floor's line at x = 3 cm");
+    CHECK(tf_same(tf_px(&img, (int)floor(px), (int)floor(py) - 5), v.background), "background 5 pixels above it");
+    md_model_free(&m);
+    md_image_free(&img);
+}
+
 static void run_pictures_tests(void)
 {
     printf("16. pictures\n");
@@ -332,4 +358,5 @@ static void run_pictures_tests(void)
     test_bonds_cracks();
     test_element_forces();
     test_frames();
+    test_plane_picture();
 }
