@@ -118,7 +118,12 @@
    Compiler flags and speed
      The library is correct with any flags (contraction to FMA is switched off
      inside it, so results do not depend on -ffp-contract; code after the
-     implementation in the same file contracts as its flags say). The speed figures
+     implementation in the same file contracts as its flags say). One
+     exception: clang's -ffp-contract=fast fuses across statements
+     regardless of pragmas, so the same-bits promises fail under it (the
+     fast and reference kernels disagree in the last bits; make test shows
+     it); clang's default (on) and gcc's -ffp-contract=fast keep them
+     (make test passes, checked 2026-12-18). The speed figures
      (tools/bench, tools/bench_vs_lammps.sh) are for
          -O3 -march=native -fno-math-errno -fno-trapping-math
      (-fno-math-errno lets sqrt inline; about 3% fewer instructions). Never

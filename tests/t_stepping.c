@@ -138,13 +138,16 @@ static void test_hard_radius_ratio(void)
     CHECK(md_step(&m, 40000) == MD_OK, "steps: %s", m.error);
     md_energy(&m, &e);
     CHECK(e.budget_relative < 1e-3, "budget %g", e.budget_relative);
-    { /* the rows are as wide as the most crowded element needs (brute force) */
+    { /* the rows are as wide as the most crowded element needs (brute force,
+         on rows built at the present positions; pairs within 1e-9 of the
+         margin are left to the rounding, which contraction can change) */
         int most = 0, j;
+        CHECK(md_set_nearby_ball(&m) == MD_OK, "%s", m.error);
         for (i = 0; i < m.mNum; i++) {
             int c = 0;
             for (j = 0; j < m.aNum - 1; j++) {
                 double dx = m.aX[j] - m.aX[i], dy = m.aY[j] - m.aY[i], dz = m.aZ[j] - m.aZ[i];
-                double rr = m.aR[i] + m.aR[j] + m.dSide;
+                double rr = m.aR[i] + m.aR[j] + m.dSide * (1 - 1e-9);
                 c += j != i && dx * dx + dy * dy + dz * dz < rr * rr;
             }
             if (c > most) most = c;
