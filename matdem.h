@@ -5984,7 +5984,11 @@ MD_API md_result md_energy_reset(md_model *m)
     if (!m || !m->in) return MD_ERR_ARG;
     if (!m->track_energy)
         return md__fail(m, MD_ERR_STATE, "md_energy_reset: the model was made with track_energy = 0");
-    md__energy_terms(m, &k, &e); /* refused before anything changes */
+    /* the elastic energy reads the rows: built first (derived state), so an
+       overlap the model starts with counts */
+    if (m->mNum > 0 && (m->in->needRebuild || !m->nBall) && (r = md__ensure_rows(m)) != MD_OK)
+        return md__fail(m, r, "md_energy_reset: building nBall: %s", md_result_string(r));
+    md__energy_terms(m, &k, &e); /* refused before anything else changes */
     if (isfinite(k + e) && m->in->anyMoved && m->mNum > 0) { /* book the moves first: their work is before the reset */
         if (m->contact_law == MD_LAW_USER && !m->contact_fn)
             return md__fail(m, MD_ERR_STATE, "md_energy_reset: user contact law without its callback (a loaded "

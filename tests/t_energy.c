@@ -184,6 +184,29 @@ static void test_plane_move_work(void)
     md_model_free(&a); md_model_free(&b);
 }
 
+/* md_energy_reset right after elements are added, before any step or
+   neighbour build: the overlap they start with is elastic energy, (1/2) Kn
+   delta^2 (Kn = kn / 2, linear spring; to the rounding of the positions:
+   1e-9), and the budget then closes over the bounce (1e-3: the time step's
+   error). Before,
+   the rows did not exist yet and energy0 left it out. */
+static void test_reset_before_rows(void)
+{
+    md_model m;
+    md_energies e;
+    double x[2] = {0, 0.0099}, y[2] = {0, 0}, z[2] = {0, 0};
+    TEST("md_energy_reset before the first step counts the initial overlap's energy");
+    tc_model(&m, 0, 0, 3);
+    tc_add(&m, 2, x, y, z, 0.005, MD_MODEL);
+    CHECK(md_energy_reset(&m) == MD_OK, "%s", m.error);
+    CHECK_REL(m.energy0, 0.5 * (0.5 * m.aKN[0]) * 1e-4 * 1e-4, 1e-9, "energy0 = (1/2) Kn delta^2");
+    md_set_standard_dt(&m);
+    md_step(&m, 2000);
+    md_energy(&m, &e);
+    CHECK(e.budget_relative < 1e-3, "budget after the bounce %g", e.budget_relative);
+    md_model_free(&m);
+}
+
 static void run_energy_tests(void)
 {
     printf("11. energy bookkeeping\n");
@@ -192,4 +215,5 @@ static void run_energy_tests(void)
     test_move_rounded_away();
     test_move_then_reset();
     test_plane_move_work();
+    test_reset_before_rows();
 }
