@@ -18,9 +18,12 @@
              ratios, the row width (nCol) and the model's bytes per element
      wall    the same with one huge wall sphere (radius 100 m, a "plane")
              under the block, touching its bottom layer
+     plane   the block on a plane wall (md_add_plane) at LAMMPS's zplane
+             z = -0.005 instead of the floor of wall elements, the same
+             pair stiffness and friction (not in "all")
    far and wall take --repeat rounds (default 3) of 10 rebuilds of each
    model in turn; --nx 10 is the 4000-element block of issue 16.
-   Usage: bench [--scene S[,S...]|all|far|wall] [--nx 20] [--threads T[,T...]] [--steps 1000]
+   Usage: bench [--scene S[,S...]|all|far|wall|plane] [--nx 20] [--threads T[,T...]] [--steps 1000]
                 [--repeat 3] [--csv] [--law linear|hertz|user] [--energy 0|1]
    --energy 0 runs the block without the energy budget (track_energy = 0,
    the work LAMMPS does: no heats); the default 1 keeps it, as MatDEM does.
@@ -75,13 +78,14 @@ static int cmp_double(const void *a, const void *b)
     return x < y ? -1 : x > y;
 }
 
-static const char *const SCENES[] = {"block", "bonded", "pile", "slope", "far", "wall"};
-enum { NSCENES = 6, NSTEPPED = 4 }; /* far and wall time rebuilds, not steps */
+static const char *const SCENES[] = {"block", "bonded", "pile", "slope", "far", "wall", "plane"};
+enum { NSCENES = 7, NSTEPPED = 4 }; /* far and wall time rebuilds, not steps; all = the first 4 */
 
 static int build_scene(md_model *m, const char *scene, int nx, int energy)
 {
     if (!strcmp(scene, "block")) return build_block(m, nx, 1, energy);
     if (!strcmp(scene, "bonded")) return build_bonded(m, nx);
+    if (!strcmp(scene, "plane")) return build_block_plane(m, nx, 1, energy);
     if (!strcmp(scene, "pile")) return build_pile(m, nx);
     return build_slope(m, nx);
 }
@@ -226,7 +230,7 @@ int main(int argc, char **argv)
     nt = split_list(thread_arg, tlist, 8);
     for (si = 0; si < ns; si++) {
         for (k = 0; k < NSCENES && strcmp(scenes[si], SCENES[k]); k++) {}
-        if (k == NSCENES) { fprintf(stderr, "bench: unknown scene '%s' (block, bonded, pile, slope, far, wall, all)\n", scenes[si]); return 2; }
+        if (k == NSCENES) { fprintf(stderr, "bench: unknown scene '%s' (block, bonded, pile, slope, far, wall, plane, all)\n", scenes[si]); return 2; }
     }
     for (ti = 0; ti < nt; ti++)
         if (atoi(tlist[ti]) < 1) { fprintf(stderr, "bench: bad thread count '%s'\n", tlist[ti]); return 2; }

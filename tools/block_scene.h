@@ -36,7 +36,14 @@ static inline int scene_model(md_model *m, const md_model_desc *d, const md_obj 
     return 0;
 }
 
+/* the block's floor: wall elements (plane 0) or a plane wall (plane 1) */
+static int build_block_floor(md_model *m, int NX, int shear, int track_energy, int plane);
 static int build_block(md_model *m, int NX, int shear, int track_energy)
+{
+    return build_block_floor(m, NX, shear, track_energy, 0);
+}
+
+static int build_block_floor(md_model *m, int NX, int shear, int track_energy, int plane)
 {
     const double R = 0.005, a = sqrt(2.0) * 0.01, rho = 2650, kn = 4e5, mu = 0.5, g = 9.81;
     const double basis[4][3] = {{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}};
@@ -58,7 +65,7 @@ static int build_block(md_model *m, int NX, int shear, int track_energy)
                     }
                     e++;
                 }
-    o.n = n; w.n = nf;
+    o.n = n; w.n = plane ? 0 : nf;
     d.gravity = g;
     d.damping_rate = 0;
     d.shear = shear;
@@ -68,8 +75,27 @@ static int build_block(md_model *m, int NX, int shear, int track_energy)
         m->mVis[e] = 0;
         m->mGZ[e] = -m->mM[e] * (md_real)g;
     }
+    if (plane) { /* at LAMMPS's zplane; the element values of the scene at R */
+        const double p[3] = {0, 0, -R}, up[3] = {0, 0, 1};
+        md_material floor;
+        int mat;
+        md_material_init(&floor, "floor", 1e9, 0.2, 1e6, 1e7, 0.6, rho, 2 * R);
+        floor.kn = floor.ks = kn;
+        floor.mup = mu;
+        if (md_add_material(m, &floor, &mat) != MD_OK || md_add_plane(m, p, up, mat, NULL) != MD_OK) return 1;
+    }
     m->dT = 1e-5;
     return md_set_nearby_ball(m) != MD_OK;
+}
+
+/* The block on a plane wall (md_add_plane at z = -0.005, LAMMPS's
+   wall/gran zplane) instead of the floor of wall elements: the plane's
+   material has the element values kn = ks = 4e5 N/m at R = 0.005 m and
+   friction 0.5, so a sphere on it has the pair kn 2e5 of a sphere on a
+   wall element. 0 on success. */
+static inline int build_block_plane(md_model *m, int NX, int shear, int track_energy)
+{
+    return build_block_floor(m, NX, shear, track_energy, 1);
 }
 
 /* The block, bonded (md_connect_all) and loaded like a uniaxial test: the
