@@ -2044,7 +2044,9 @@ MD_API md_result md_material_init_elastic(md_material *mat, const char *name, do
    mirror tables the fast kernel reads, derived from nBall by every rebuild
    (nMirror: per slot of an active pair, the slot of the row element in the
    neighbour's row; nSpan: per active, 2 bytes, row i's first slot with
-   j > i and its first padding slot; both NULL while nCol > 255). */
+   j > i and its first padding slot; both NULL while nCol > 255), and, with
+   plane walls, which actives were within dSide of one at the last rebuild
+   (planeNear: the others cannot touch one before the next). */
 struct md__state {
     int capA, capM, capCol;
     int64_t capCrack;
@@ -2056,6 +2058,8 @@ struct md__state {
     unsigned char *rowScratch;
     size_t capScratch;
     unsigned char *nMirror, *nSpan;
+    unsigned char *planeNear; /* per active at the last rebuild: within dSide of a plane (NULL: test all) */
+    int planeNearN;           /* the actives it was made for */
 };
 
 /* the group table (the model holds it; group operations are in section 13):
@@ -2367,7 +2371,10 @@ MD_API void md_model_free(md_model *m)
     n = md__slot_fields(m, f, 1); md__free_fields(f, n);
     md__free(m->Mats); md__free(m->cracks); md__free(m->planes);
     md__groups_free(m);
-    if (m->in) { md__free(m->in->rowScratch); md__free(m->in->nMirror); md__free(m->in->nSpan); }
+    if (m->in) {
+        md__free(m->in->rowScratch); md__free(m->in->nMirror); md__free(m->in->nSpan);
+        md__free(m->in->planeNear);
+    }
     md__free(m->in);
     {
         md_log_fn log = m->log;
@@ -3111,6 +3118,8 @@ MD_API md_result md_add_plane(md_model *m, const double point[3], const double n
     pl[P].mat = mat;
     m->nPlane = P + 1;
     m->in->needPrime = 1;
+    md__free(m->in->planeNear); /* every row tests the planes until the next rebuild */
+    m->in->planeNear = NULL;
     if (id) *id = P;
     return MD_OK;
 }
@@ -4003,6 +4012,28 @@ static void md__rows_update(md_model *m, md__grid *g)
     }
 }
 
+/* which actives are within dSide of a plane wall now: until the next
+   rebuild (a drift of at most dSide / 2, the planes still) only those can
+   touch one. Without memory the flags are dropped and every row tests
+   the planes (the same bits either way: a far row's planes add nothing). */
+static void md__plane_near(md_model *m)
+{
+    unsigned char *f = (unsigned char *)md__realloc(m->in->planeNear, (size_t)(m->mNum > 0 ? m->mNum : 1));
+    int i, k;
+    if (!f) { md__free(m->in->planeNear); m->in->planeNear = NULL; return; }
+    for (i = 0; i < m->mNum; i++) {
+        f[i] = 0;
+        for (k = 0; k < m->nPlane && !f[i]; k++) {
+            const md_plane *p = &m->planes[k];
+            const double gap = (m->aX[i] - p->point[0]) * p->normal[0] + (m->aY[i] - p->point[1]) * p->normal[1] +
+                               (m->aZ[i] - p->point[2]) * p->normal[2] - m->aR[i];
+            f[i] = !(gap > m->dSide); /* NaN: near */
+        }
+    }
+    m->in->planeNear = f;
+    m->in->planeNearN = m->mNum;
+}
+
 /* Rebuild nBall at the present positions. Every allocation comes first
    (the cell grid is scratch, then md__rebuild_reserve), so a failure (out
    of memory, or an element not finite) leaves the rows, their state and
@@ -4027,6 +4058,7 @@ static md_result md__rebuild(md_model *m)
         md__mirror_build(m);
     }
     for (e = 0; e < m->aNum; e++) { m->aX0[e] = m->aX[e]; m->aY0[e] = m->aY[e]; m->aZ0[e] = m->aZ[e]; }
+    if (m->nPlane) md__plane_near(m);
     m->in->needRebuild = 0;
     m->nRebuild++;
     return MD_OK;
@@ -5099,6 +5131,15 @@ MD__INLINE void md__row_close(md_model *m, int i, const md__row_acc *acc, const 
     } else md__kin_store(m, i, &k);
 }
 
+/* may active i touch a plane wall in this step? Unless the flags of the
+   last rebuild are there and current (the rows were not left stale by a
+   failed rebuild) and say it is far */
+MD__INLINE int md__plane_maybe(const md_model *m, int i)
+{
+    const unsigned char *f = m->in->planeNear;
+    return !f || m->in->planeNearN != m->mNum || m->in->needRebuild || f[i];
+}
+
 /* with the plane walls' forces added: out of line, so a model without
    planes pays one test per row */
 static MD__NOINLINE void md__row_end_planes(md_model *m, int i, const md__row_acc *acc, const md_real dt,
@@ -5112,7 +5153,7 @@ static MD__NOINLINE void md__row_end_planes(md_model *m, int i, const md__row_ac
 MD__INLINE void md__row_end(md_model *m, int i, const md__row_acc *acc, const md_real dt, const int damp,
                             const int advance, md_real *d2)
 {
-    if (m->nPlane) md__row_end_planes(m, i, acc, dt, damp, advance, d2);
+    if (m->nPlane && md__plane_maybe(m, i)) md__row_end_planes(m, i, acc, dt, damp, advance, d2);
     else md__row_close(m, i, acc, dt, damp, advance, d2);
 }
 

@@ -552,6 +552,35 @@ static void test_plane_slide(void)
     md_model_free(&m);
 }
 
+/* A ball dropped onto a plane wall from 4 cm (many rebuilds apart from
+   it: rows far from every plane skip the plane test until a rebuild says
+   otherwise) bounces: it never sinks more than the free-fall impact's
+   linear overlap v sqrt(m / Kn) (1.1 x for the energy the step adds) and
+   comes back up at the speed it hit (undamped, 1e-2). */
+static void test_plane_drop(void)
+{
+    md_model m;
+    const double o[3] = {0, 0, 0}, up[3] = {0, 0, 1}, h = 0.04, g = 9.8;
+    double x[1] = {0}, y[1] = {0}, z[1] = {0.005 + 0.04}, zmin = 1, v, dmax;
+    int k, bounced = 0;
+    TEST("plane wall: a ball dropped from 4 cm bounces off it (the far rows' skip misses nothing)");
+    tc_model(&m, g, 0, 3);
+    tc_add(&m, 1, x, y, z, 0.005, MD_MODEL);
+    md_add_plane(&m, o, up, 0, NULL);
+    md_set_standard_dt(&m);
+    for (k = 0; k < 200000 && !(bounced && m.aZ[0] > 0.005 + 0.5 * h); k++) {
+        md_step(&m, 1);
+        if (m.aZ[0] < zmin) zmin = m.aZ[0];
+        if (m.mVZ[0] > 0) bounced = 1;
+    }
+    v = sqrt(2 * g * h);
+    dmax = v * sqrt(m.mM[0] / (0.5 * m.aKN[0]));
+    CHECK(bounced && m.nRebuild > 10, "bounced (%d rebuilds)", (int)m.nRebuild);
+    CHECK(0.005 - zmin > 0 && 0.005 - zmin < 1.1 * dmax, "deepest overlap %g m (linear impact %g m)", 0.005 - zmin, dmax);
+    CHECK_REL(m.mVZ[0], sqrt(v * v - 2 * g * (m.aZ[0] - 0.005)), 1e-2, "rising at the speed it hit, less gravity's");
+    md_model_free(&m);
+}
+
 static void run_stepping_tests(void)
 {
     printf("10. stepping\n");
@@ -571,4 +600,5 @@ static void run_stepping_tests(void)
     test_overlap_detector();
     test_move_acceleration();
     test_plane_slide();
+    test_plane_drop();
 }
