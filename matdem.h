@@ -4012,6 +4012,12 @@ static void md__rows_update(md_model *m, md__grid *g)
     }
 }
 
+/* the gap of a sphere of radius R at (x, y, z) to plane p: < 0 in contact */
+static double md__plane_gap(const md_plane *p, double x, double y, double z, double R)
+{
+    return (x - p->point[0]) * p->normal[0] + (y - p->point[1]) * p->normal[1] + (z - p->point[2]) * p->normal[2] - R;
+}
+
 /* which actives are within dSide of a plane wall now: until the next
    rebuild (a drift of at most dSide / 2, the planes still) only those can
    touch one. Without memory the flags are dropped and every row tests
@@ -4023,12 +4029,8 @@ static void md__plane_near(md_model *m)
     if (!f) { md__free(m->in->planeNear); m->in->planeNear = NULL; return; }
     for (i = 0; i < m->mNum; i++) {
         f[i] = 0;
-        for (k = 0; k < m->nPlane && !f[i]; k++) {
-            const md_plane *p = &m->planes[k];
-            const double gap = (m->aX[i] - p->point[0]) * p->normal[0] + (m->aY[i] - p->point[1]) * p->normal[1] +
-                               (m->aZ[i] - p->point[2]) * p->normal[2] - m->aR[i];
-            f[i] = !(gap > m->dSide); /* NaN: near */
-        }
+        for (k = 0; k < m->nPlane && !f[i]; k++) /* NaN: near */
+            f[i] = !(md__plane_gap(&m->planes[k], m->aX[i], m->aY[i], m->aZ[i], m->aR[i]) > m->dSide);
     }
     m->in->planeNear = f;
     m->in->planeNearN = m->mNum;
@@ -5038,8 +5040,7 @@ static int md__plane_pair_at(const md_model *m, int i, int k, md_real x, md_real
     const md_material *t = &m->Mats[p->mat];
     const md_real R = m->aR[i];
     md_real s, knp;
-    q->gap = (md_real)((x - p->point[0]) * p->normal[0] + (y - p->point[1]) * p->normal[1] +
-                       (z - p->point[2]) * p->normal[2]) - R;
+    q->gap = (md_real)md__plane_gap(p, x, y, z, 0) - R;
     if (!(q->gap < -MD__COMPRESSION_EPS)) return 0;
     s = R / (md_real)(0.5 * t->d); /* the material at the radius of i, as a wall element would be */
     knp = (md_real)t->kn * s;
@@ -5630,6 +5631,7 @@ static md_result md__overlap_hook(md_model *m);
    active damped) */
 static md_result md__step_ready(md_model *m, int *damp)
 {
+    const int dt_new = m->watchdog && (m->in->needPrime || m->dT != m->in->dtCheckedValue);
     md_result r;
     int i;
     if (m->contact_law == MD_LAW_USER && !m->contact_fn) /* first: it changes nothing */
@@ -5641,13 +5643,13 @@ static md_result md__step_ready(md_model *m, int *damp)
     /* the checks, the memory, then the records of checks that passed (the
        overlap check is made once, a dT that passed is remembered): so a
        refusal changes nothing but the overlap check's own record */
-    if (m->watchdog && (m->in->needPrime || m->dT != m->in->dtCheckedValue) && (r = md__check_dt(m, 0)) != MD_OK) return r;
+    if (dt_new && (r = md__check_dt(m, 0)) != MD_OK) return r;
     if (m->in->overlapCheck && (r = md__overlap_hook(m)) != MD_OK) return r;
     for (*damp = 0, i = 0; i < m->mNum && !*damp; i++) *damp = m->mVis[i] != 0;
     if (*damp && !m->mVFX && (r = md__alloc_damping(m)) != MD_OK)
         return md__fail(m, r, "md_step: out of memory for the damping force arrays");
     m->in->overlapCheck = 0;
-    if (m->watchdog && (m->in->needPrime || m->dT != m->in->dtCheckedValue)) (void)md__check_dt(m, 1);
+    if (dt_new) { m->in->dtChecked = m->step; m->in->dtCheckedValue = m->dT; } /* the dT that passed */
     return MD_OK;
 }
 
@@ -6027,15 +6029,13 @@ MD_API md_result md_energy_reset(md_model *m)
         return md__fail(m, MD_ERR_STATE, "md_energy_reset: the model was made with track_energy = 0");
     /* the elastic energy reads the rows: built first (derived state), so an
        overlap the model starts with counts */
-    if (m->mNum > 0 && (m->in->needRebuild || !m->nBall) && (r = md__ensure_rows(m)) != MD_OK)
+    if (m->mNum > 0 && (r = md__ensure_rows(m)) != MD_OK)
         return md__fail(m, r, "md_energy_reset: building nBall: %s", md_result_string(r));
     md__energy_terms(m, &k, &e); /* refused before anything else changes */
     if (isfinite(k + e) && m->in->anyMoved && m->mNum > 0) { /* book the moves first: their work is before the reset */
         if (m->contact_law == MD_LAW_USER && !m->contact_fn)
             return md__fail(m, MD_ERR_STATE, "md_energy_reset: user contact law without its callback (a loaded "
                             "checkpoint?): call md_set_contact_law");
-        if ((r = md__ensure_rows(m)) != MD_OK)
-            return md__fail(m, r, "md_energy_reset: building nBall: %s", md_result_string(r));
         r = md__prime(m); /* fails only for the crack log: then the cracks are lost, not the reset */
         md__energy_terms(m, &k, &e);
     }
